@@ -1,0 +1,40 @@
+import torch
+
+from trainables.render import Renderer, naive_stroke_maps, stroke_maps
+
+
+def test_straight_stroke_draws_its_line():
+    # a horizontal stroke across the middle of a 32 px canvas
+    strokes = torch.tensor([[0.1, 0.5, 0.5, 0.5, 0.9, 0.5]])
+    m = stroke_maps(strokes, 32, sigma=1.0, samples=32)[0]
+    row = round(0.5 * 31)
+    assert m[row, 8:24].min() > 0.9  # on the line: white
+    assert m[row + 4].max() < 0.01  # 4 px away: black
+    assert m[row, 0] < 0.01  # 3 px beyond its start
+
+
+def test_matches_naive_distance_renderer():
+    torch.manual_seed(0)
+    strokes = torch.rand(6, 6)
+    fast = stroke_maps(strokes, 48, 1.0, 40)
+    naive = 1 - torch.exp(-3 * naive_stroke_maps(strokes, 48, 1.0, 40))
+    # the same strokes in the same places: pixels that are ink in one are ink in the other
+    assert ((fast > 0.5) == (naive > 0.5)).float().mean() > 0.98
+
+
+def test_compositing_white_on_black():
+    r = Renderer(32, 1.5, 24)
+    canvas = torch.zeros(2, 1, 32, 32)
+    strokes = torch.rand(2, 5, 6)
+    out = r(canvas, strokes)
+    assert out.shape == (2, 1, 32, 32)
+    assert out.min() >= 0 and out.max() <= 1
+    # drawing the same strokes again never darkens a pixel: C(1 - s) + s >= C
+    again = r(out, strokes)
+    assert (again >= out - 1e-6).all()
+
+
+def test_gradient_finite_differences():
+    torch.manual_seed(1)
+    strokes = torch.rand(2, 6, dtype=torch.float64).mul(0.6).add(0.2).requires_grad_(True)
+    assert torch.autograd.gradcheck(lambda s: stroke_maps(s, 12, 1.0, 10), (strokes,), atol=1e-5)

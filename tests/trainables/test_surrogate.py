@@ -1,0 +1,97 @@
+import torch
+
+from trainables.surrogate import (
+    continuation,
+    expected_value,
+    lambda_returns,
+    live_mask,
+    reinforce_cumulative,
+    surrogate_losses,
+)
+
+
+def test_lambda_returns_by_hand():
+    rewards = torch.tensor([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
+    done = torch.tensor([[False, False, True], [True, False, False]])
+    nv = torch.tensor([[0.2, 0.4, 0.0], [0.5, 0.1, 0.0]])
+    g = lambda_returns(rewards, nv, done, gamma=0.9, lam=0.5)
+    # game 0: G2 = 1; G1 = 0.9 (0.5 * 0.4 + 0.5 * 1) = 0.63; G0 = 0.9 (0.5 * 0.2 + 0.5 * 0.63)
+    assert torch.allclose(g[0], torch.tensor([0.3735, 0.63, 1.0]))
+    # game 1 ended at step 0 with -1
+    assert g[1, 0].item() == -1.0
+
+
+def test_live_mask_and_continuation():
+    done = torch.tensor([[False, True, False], [False, False, True]])
+    assert live_mask(done).tolist() == [[True, True, False], [True, True, True]]
+    ret = torch.tensor([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]])
+    nv = torch.tensor([[7.0, 8.0, 9.0], [10.0, 11.0, 0.0]])
+    # waiting is worth G_{t+1} while the game goes on, v(X_{t+1}) where it ended
+    assert continuation(ret, nv, done).tolist() == [[2.0, 8.0, 0.0], [5.0, 6.0, 0.0]]
+
+
+def test_expected_value_by_hand():
+    probs = torch.tensor([[[0.5, 0.2, 0.1, 0.2]]])  # M = 3, wait last
+    target = torch.tensor([0])
+    cont = torch.tensor([[0.6]])
+    v = expected_value(probs, target, cont, gamma=0.85)
+    assert abs(v.item() - (0.5 - 0.2 - 0.1 + 0.2 * 0.85 * 0.6)) < 1e-6
+
+
+def test_expected_value_equals_monte_carlo():
+    gen = torch.Generator().manual_seed(0)
+    probs = torch.softmax(torch.randn(4, 3, 4, generator=gen), -1)
+    target = torch.tensor([0, 1, 2, 1])
+    cont = torch.rand(4, 3, generator=gen) * 2 - 1
+    gamma = 0.85
+    exact = expected_value(probs, target, cont, gamma)
+    n = 200_000
+    acts = torch.multinomial(probs.view(-1, 4), n, replacement=True, generator=gen).view(4, 3, n)
+    r = torch.where(acts == target[:, None, None], 1.0, -1.0)
+    sample = torch.where(acts == 3, gamma * cont[..., None], r).mean(-1)
+    assert torch.allclose(exact, sample, atol=0.01)
+
+
+def test_surrogate_masks_ended_games():
+    probs = torch.softmax(torch.randn(2, 3, 4), -1).requires_grad_(True)
+    target = torch.tensor([1, 2])
+    done = torch.tensor([[True, False, False], [False, False, True]])
+    rewards = torch.tensor([[1.0, 0, 0], [0, 0, -1.0]])
+    nv = torch.rand(2, 3)
+    vals = torch.rand(2, 3)
+    actor, value = surrogate_losses(probs, target, rewards, done, nv, vals, 0.85, 0.95)
+    actor.backward()
+    # steps after game 0 ended get no gradient
+    assert probs.grad[0, 1:].abs().sum() == 0
+    assert probs.grad[1].abs().sum() > 0
+    # value loss: mean over the 4 live (game, step) pairs
+    g = lambda_returns(rewards, nv, done, 0.85, 0.95)
+    live = live_mask(done)
+    assert abs(value.item() - ((vals - g)[live] ** 2).mean().item()) < 1e-6
+
+
+def test_surrogate_gradient_finite_differences():
+    torch.manual_seed(0)
+    logits = torch.randn(2, 3, 4, dtype=torch.float64, requires_grad=True)
+    nv = torch.rand(2, 3, dtype=torch.float64, requires_grad=True)
+    target = torch.tensor([0, 2])
+    done = torch.tensor([[False, True, False], [False, False, True]])
+    rewards = torch.tensor([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0]], dtype=torch.float64)
+    vals = torch.zeros(2, 3, dtype=torch.float64)
+
+    def f(lg, v):
+        return surrogate_losses(torch.softmax(lg, -1), target, rewards, done, v, vals, 0.85, 0.95)[
+            0
+        ]
+
+    assert torch.autograd.gradcheck(f, (logits, nv))
+
+
+def test_reinforce_cumulative_by_hand():
+    logp = torch.log(torch.tensor([[0.5, 0.25, 0.9]]))
+    rewards = torch.tensor([[0.0, 1.0, 0.0]])
+    done = torch.tensor([[False, True, False]])
+    loss = reinforce_cumulative(logp, rewards, done, gamma=0.5)
+    # live steps 0, 1: returns 0.5 and 1
+    expect = -(0.5 * torch.log(torch.tensor(0.5)) + 1.0 * torch.log(torch.tensor(0.25))) / 2
+    assert abs(loss.item() - expect.item()) < 1e-6

@@ -1,0 +1,77 @@
+"""Build the agents of a trial from its config, around the frozen receiver backbone f_R."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from trainables.config import TrialConfig
+from trainables.game import Agents
+from trainables.receiver import Receiver
+from trainables.render import Renderer
+from trainables.sender import Sender
+from trainables.value import ValueNet
+
+
+def to_tensor_images(images: np.ndarray, device: torch.device | str = "cpu") -> torch.Tensor:
+    """uint8 [N, H, W, 3] -> float [N, 3, H, W] in [0, 1]."""
+    return (
+        torch.from_numpy(np.ascontiguousarray(images))
+        .permute(0, 3, 1, 2)
+        .float()
+        .div(255)
+        .to(device)
+    )
+
+
+@torch.no_grad()
+def features(embed, images: torch.Tensor, chunk: int = 128) -> torch.Tensor:
+    """f_R of dataset images, once per trial: [N, C, H, W] -> [N, D]."""
+    return torch.cat([embed(images[i : i + chunk]) for i in range(0, len(images), chunk)])
+
+
+class Embed:
+    """f_R on canvases: [B, 1, H, W] -> [B, D]; bf16 autocast and channels_last on CUDA."""
+
+    def __init__(self, backbone: torch.nn.Module, fast: bool):
+        self.backbone = backbone
+        self.fast = fast
+
+    def __call__(self, x: torch.Tensor) -> torch.Tensor:
+        if self.fast and x.is_cuda:
+            with torch.autocast("cuda", dtype=torch.bfloat16):
+                return self.backbone(x.contiguous(memory_format=torch.channels_last)).float()
+        return self.backbone(x)
+
+
+def make_renderer(cfg: TrialConfig) -> Renderer:
+    a = cfg.agent
+    return Renderer(a.canvas_size, a.line_width, a.curve_samples)
+
+
+def make_sender(cfg: TrialConfig) -> Sender:
+    return Sender(cfg.game.strokes_per_step, cfg.agent.sender_width)
+
+
+def build_agents(
+    cfg: TrialConfig, device: torch.device, backbone: torch.nn.Module | None = None
+) -> Agents:
+    from trainables.backbones import load_backbone
+
+    if backbone is None:
+        backbone = load_backbone(cfg.agent.backbone, cfg.agent.backbone_weights)
+    backbone = backbone.to(device).eval()
+    fast = cfg.fast and device.type == "cuda"
+    if fast:
+        backbone = backbone.to(memory_format=torch.channels_last)
+    dim = backbone.feature_dim
+    a = cfg.agent
+    agents = Agents(
+        make_sender(cfg),
+        Receiver(dim, a.embed_dim),
+        ValueNet(dim, a.embed_dim),
+        make_renderer(cfg),
+        Embed(backbone, fast),
+    )
+    agents.backbone = backbone  # registered as a submodule only to move with .to()
+    return agents.to(device)

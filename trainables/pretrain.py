@@ -1,0 +1,189 @@
+"""Pretraining g_S to draw (SPEC section 2): reproduce the target line drawing stroke by stroke.
+
+Over T steps the sender adds strokes to a blank canvas; the loss after every step is the
+pixel distance between canvas and line drawing, at full resolution and blurred (the blur
+gives a stroke a gradient towards lines it does not yet touch), back-propagated through the
+differentiable renderer. Pretrained senders are cached by content: dataset, canvas and sender
+config; a file lock keeps two writers apart.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from trainables.agents import make_renderer, make_sender
+from trainables.config import TrialConfig
+from trainables.sender import coord_planes, sender_planes
+
+KEY_FIELDS = (
+    "canvas_size",
+    "strokes_per_step",
+    "max_steps",
+    "sender_width",
+    "line_width",
+    "curve_samples",
+    "pretrain_iterations",
+    "pretrain_batch",
+    "sketch",
+)
+
+
+def cache_root() -> Path:
+    return Path(os.environ.get("SKETCHSWEEP_CACHE", Path.home() / ".cache" / "sketchsweep"))
+
+
+def sender_key(cfg: TrialConfig, fingerprint: str) -> str:
+    flat = cfg.to_flat()
+    # max_steps of the game the sender is taught to draw in: T, not the trial's one-step T = 1.
+    blob = json.dumps({"dataset": fingerprint, **{k: flat[k] for k in KEY_FIELDS}}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _blur(x: torch.Tensor, sigma: float) -> torch.Tensor:
+    r = int(3 * sigma)
+    g = torch.exp(-(torch.arange(-r, r + 1, dtype=x.dtype, device=x.device) ** 2) / (2 * sigma**2))
+    g = g / g.sum()
+    x = F.conv2d(F.pad(x, (r, r, 0, 0), mode="replicate"), g.view(1, 1, 1, -1))
+    return F.conv2d(F.pad(x, (0, 0, r, r), mode="replicate"), g.view(1, 1, -1, 1))
+
+
+def draw_loss(canvas: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Distance of canvas [B, 1, H, W] to line drawing [B, 1, H, W], sharp and blurred."""
+    s = canvas.shape[-1] / 64
+    loss = F.mse_loss(canvas, target)
+    for sigma in (1.5 * s, 4.0 * s):
+        loss = loss + F.mse_loss(_blur(canvas, sigma), _blur(target, sigma)) * 4
+    return loss
+
+
+def draw(
+    sender, renderer, sketch: torch.Tensor, steps: int, grad: bool = False
+) -> list[torch.Tensor]:
+    """Canvases after each of ``steps`` steps, no exploration: list of [B, 1, H, W]."""
+    coords = coord_planes(sketch.shape[-1], sketch.device)
+    canvas = torch.zeros_like(sketch)
+    out = []
+    with torch.set_grad_enabled(grad):
+        for t in range(steps):
+            canvas = renderer(canvas, sender(sender_planes(canvas, sketch, t, steps, coords)))
+            out.append(canvas)
+    return out
+
+
+@torch.no_grad()
+def reconstruction(
+    sender, renderer, sketches: torch.Tensor, steps: int, tol: int = 2
+) -> dict[str, float]:
+    """How well the final canvas covers held-out line drawings.
+
+    ``l2``: mean squared pixel error. ``f1``: stroke pixels (> 0.5) within ``tol`` px of a target
+    line (precision) and target line pixels within ``tol`` px of a stroke (recall).
+    """
+    canvas = draw(sender, renderer, sketches, steps)[-1]
+    pred, tgt = canvas > 0.5, sketches > 0.5
+    k = 2 * tol + 1
+    near = lambda m: F.max_pool2d(m.float(), k, 1, tol) > 0  # noqa: E731
+    prec = (pred & near(tgt)).sum() / pred.sum().clamp_min(1)
+    rec = (tgt & near(pred)).sum() / tgt.sum().clamp_min(1)
+    f1 = 2 * prec * rec / (prec + rec).clamp_min(1e-8)
+    return {
+        "l2": F.mse_loss(canvas, sketches).item(),
+        "precision": prec.item(),
+        "recall": rec.item(),
+        "f1": f1.item(),
+    }
+
+
+def _sketch_tensor(split, device) -> torch.Tensor:
+    return torch.from_numpy(split.sketches).float().div(255)[:, None].to(device)
+
+
+def pretrain(cfg: TrialConfig, dataset=None, progress: bool = False, device: str = "cpu"):
+    """Train a sender on the seen training images' line drawings; returns (sender, report)."""
+    from trainables.data import load_dataset
+
+    ds = dataset if dataset is not None else load_dataset(cfg.data, size=cfg.agent.canvas_size)
+    torch.manual_seed(1234)
+    gen = torch.Generator().manual_seed(1234)
+    sender, renderer = make_sender(cfg).to(device), make_renderer(cfg)
+    train = _sketch_tensor(ds.seen, device)
+    held = _sketch_tensor(ds.unseen_instance, device)
+    steps = cfg.game.max_steps
+    report = {"untrained": reconstruction(sender, renderer, held, steps)}
+    opt = torch.optim.Adam(sender.parameters(), lr=1e-3)
+    n_it = cfg.agent.pretrain_iterations
+    bar = _bar(n_it, progress)
+    for i in range(n_it):
+        idx = torch.randint(0, len(train), (cfg.agent.pretrain_batch,), generator=gen)
+        x = train[idx]
+        flip = torch.rand(len(idx), generator=gen) < 0.5
+        x = torch.where(flip[:, None, None, None], x.flip(-1), x)
+        for g in opt.param_groups:
+            g["lr"] = 1e-3 * 0.5 * (1 + np.cos(np.pi * i / n_it))
+        canvases = draw(sender, renderer, x, steps, grad=True)
+        loss = sum(draw_loss(c, x) for c in canvases) / steps
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(loss=f"{loss.item():.4f}")
+    if bar is not None:
+        bar.close()
+    report["pretrained"] = reconstruction(sender, renderer, held, steps)
+    return sender, report
+
+
+def _bar(total: int, on: bool):
+    if not on:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc="pretrain sender", unit="it", mininterval=2.0)
+
+
+def pretrained_sender(cfg: TrialConfig, progress: bool = False, dataset=None) -> bytes:
+    """The cached pretrained sender's state bytes; pretrains on first use (under a file lock)."""
+    from filelock import FileLock
+
+    from trainables.data import load_dataset
+
+    ds = dataset if dataset is not None else load_dataset(cfg.data, size=cfg.agent.canvas_size)
+    key = sender_key(cfg, ds.fingerprint)
+    folder = cache_root() / "senders"
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{key}.pt"
+    with FileLock(str(path) + ".lock"):
+        if path.exists():
+            try:
+                data = path.read_bytes()
+                torch.load(io.BytesIO(data), weights_only=True)
+                return data
+            except Exception:  # a damaged cache file: train again
+                path.unlink(missing_ok=True)
+        sender, report = pretrain(cfg, dataset=ds, progress=progress)
+        buf = io.BytesIO()
+        torch.save(sender.state_dict(), buf)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_bytes(buf.getvalue())
+        os.replace(tmp, path)
+        path.with_suffix(".json").write_text(json.dumps({"key": key, **report}, indent=1))
+        if progress:
+            print(format_report(report))
+        return buf.getvalue()
+
+
+def format_report(report: dict) -> str:
+    u, p = report["untrained"], report["pretrained"]
+    return (
+        "held-out reconstruction (unseen-instance line drawings): "
+        f"untrained f1 {u['f1']:.3f} l2 {u['l2']:.4f} -> pretrained f1 {p['f1']:.3f} l2 {p['l2']:.4f}"
+    )

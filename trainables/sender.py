@@ -1,0 +1,82 @@
+"""The sender's sketching module g_S (SPEC section 2): a ResNet-18 style actor.
+
+Input planes: the canvas C_t, the target line drawing I^_S (f_S of the image), the step t/T,
+and x-y coordinate planes: [B, 5, H, W] at our 1-channel canvases (the reference's 3-channel
+canvases give 9). Output: strokes [B, S, 6] through a sigmoid.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+IN_PLANES = 5
+
+
+def _norm(ch: int) -> nn.GroupNorm:
+    # GroupNorm, not BatchNorm: a game's strokes must not depend on the rest of the batch.
+    return nn.GroupNorm(min(8, ch // 4) or 1, ch)
+
+
+class BasicBlock(nn.Module):
+    def __init__(self, cin: int, cout: int, stride: int):
+        super().__init__()
+        self.conv1 = nn.Conv2d(cin, cout, 3, stride, 1, bias=False)
+        self.n1 = _norm(cout)
+        self.conv2 = nn.Conv2d(cout, cout, 3, 1, 1, bias=False)
+        self.n2 = _norm(cout)
+        self.skip = (
+            nn.Sequential(nn.Conv2d(cin, cout, 1, stride, bias=False), _norm(cout))
+            if stride != 1 or cin != cout
+            else nn.Identity()
+        )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = torch.relu(self.n1(self.conv1(x)))
+        return torch.relu(self.n2(self.conv2(y)) + self.skip(x))
+
+
+class Sender(nn.Module):
+    """g_S: planes [B, 5, H, W] -> stroke means mu [B, S, 6] in (0, 1)."""
+
+    def __init__(self, strokes: int = 5, width: int = 64):
+        super().__init__()
+        self.strokes = strokes
+        w = width
+        self.stem = nn.Sequential(
+            nn.Conv2d(IN_PLANES, w, 3, 2, 1, bias=False), _norm(w), nn.ReLU(), nn.MaxPool2d(3, 2, 1)
+        )
+        layers, cin = [], w
+        for cout, stride in ((w, 1), (2 * w, 2), (4 * w, 2), (8 * w, 2)):
+            layers += [BasicBlock(cin, cout, stride), BasicBlock(cout, cout, 1)]
+            cin = cout
+        self.layers = nn.Sequential(*layers)
+        self.head = nn.Linear(cin, strokes * 6)
+
+    def forward(self, planes: torch.Tensor) -> torch.Tensor:
+        h = self.layers(self.stem(planes)).mean((2, 3))
+        return torch.sigmoid(self.head(h)).view(-1, self.strokes, 6)
+
+
+def coord_planes(size: int, device: torch.device | str = "cpu") -> torch.Tensor:
+    """x and y coordinate planes in [0, 1]: [1, 2, size, size]."""
+    g = torch.linspace(0, 1, size, device=device)
+    yy, xx = torch.meshgrid(g, g, indexing="ij")
+    return torch.stack([xx, yy])[None]
+
+
+def sender_planes(
+    canvas: torch.Tensor, sketch: torch.Tensor, step: int, steps: int, coords: torch.Tensor
+) -> torch.Tensor:
+    """canvas, sketch: [B, 1, H, W]; coords: [1, 2, H, W] -> planes [B, 5, H, W]."""
+    b = canvas.shape[0]
+    t = canvas.new_full((b, 1, *canvas.shape[2:]), step / steps)
+    return torch.cat([canvas, sketch, t, coords.expand(b, -1, -1, -1)], 1)
+
+
+def explore(mu: torch.Tensor, noise: float, generator: torch.Generator | None) -> torch.Tensor:
+    """a ~ N(mu, noise^2 I) by reparametrisation, kept inside (0, 1); noise 0 at test."""
+    if noise <= 0:
+        return mu
+    eps = torch.randn(mu.shape, generator=generator, device=mu.device, dtype=mu.dtype)
+    return (mu + noise * eps).clamp(1e-3, 1 - 1e-3)

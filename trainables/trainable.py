@@ -1,0 +1,384 @@
+"""One trial: Algorithm 1 with the three optimisers and schedules of SPEC section 3.
+
+``Trial`` holds the agents, the optimisers and every random stream; ``run_trial`` drives it,
+hands metrics, evaluations, canvases and checkpoints to a ``Sink`` (the launcher's storage),
+and resumes bit-for-bit from a checkpoint's bytes. Nothing here knows of files or Ray.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import time
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+
+from trainables.agents import build_agents, features, to_tensor_images
+from trainables.config import TrialConfig
+from trainables.game import Batch, Rollout, rollout
+from trainables.surrogate import reinforce_cumulative, reinforce_final, surrogate_losses
+
+SPLITS = ("seen", "unseen_instance", "unseen_class")
+KSTEPS = (1, 3, 5, 7)
+
+
+class Sink(Protocol):
+    def start(self, iteration: int, config: dict) -> None: ...
+    def metrics(self, rows: list[dict]) -> None: ...
+    def evals(self, rows: list[dict]) -> None: ...
+    def canvases(self, iteration: int, arrays: dict[str, np.ndarray]) -> None: ...
+    def checkpoint(self, state: bytes, iteration: int, last: dict) -> None: ...
+
+
+class TrainingDiverged(RuntimeError):
+    """A loss or a gradient became NaN or infinite; the message names the iteration and tensor."""
+
+
+def trial_name(cfg: TrialConfig) -> str:
+    return f"{cfg.game.setting}_s{cfg.seed}_g{cfg.game.gamma:g}"
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    return torch.device(name)
+
+
+class Trial:
+    """Everything a trial needs to continue: weights, optimisers, schedules, RNGs, iteration."""
+
+    def __init__(self, cfg: TrialConfig, sender_init: bytes | None = None, dataset=None):
+        from trainables.data import load_dataset
+
+        self.cfg = cfg
+        self.device = resolve_device(cfg.device)
+        torch.manual_seed(cfg.seed)
+        self.ds = (
+            dataset if dataset is not None else load_dataset(cfg.data, size=cfg.agent.canvas_size)
+        )
+        self.agents = build_agents(cfg, self.device)
+        if sender_init is None:
+            from trainables.pretrain import pretrained_sender
+
+            sender_init = pretrained_sender(cfg, dataset=self.ds)
+        self.agents.sender.load_state_dict(torch.load(io.BytesIO(sender_init), weights_only=True))
+        self.splits = {s: self._split_tensors(getattr(self.ds, s)) for s in SPLITS}
+        a = self.agents
+        o = cfg.optim
+        self.opt_sender = torch.optim.Adam(a.sender.parameters(), lr=o.lr, betas=(0.9, 0.999))
+        self.opt_receiver = torch.optim.Adam(a.receiver.parameters(), lr=o.lr, betas=(0.9, 0.999))
+        self.opt_value = torch.optim.Adam(a.value.parameters(), lr=o.lr, betas=(0.9, 0.999))
+        self.data_gen = torch.Generator().manual_seed(cfg.seed)
+        self.play_gen = torch.Generator(self.device).manual_seed(cfg.seed + 1)
+        self.iteration = 0
+        s = cfg.game.setting
+        self.train_sender = s not in ("sender-fixed", "retrieve")
+        self.early_decision = s not in ("max-step", "retrieve")
+
+    # ---------------------------------------------------------------- data
+    def _split_tensors(self, split) -> dict[str, torch.Tensor]:
+        imgs = to_tensor_images(split.images, self.device)  # [N, 3, H, W]
+        sk = torch.from_numpy(split.sketches).float().div(255)[:, None].to(self.device)
+        labels = torch.from_numpy(np.asarray(split.labels)).long()
+        classes = sorted(set(labels.tolist()))
+        by_class = torch.stack([torch.nonzero(labels == c)[:, 0] for c in classes])  # [C, n]
+        return {
+            "feats": features(self.agents.embed, imgs),
+            "sketch": sk,
+            "labels": labels,
+            "by_class": by_class,
+        }
+
+    def _batch(self, split: str, size: int, gen: torch.Generator) -> Batch:
+        """Random games: 3 distinct classes, a random target slot, I_S another instance."""
+        sp = self.splits[split]
+        by_class = sp["by_class"]
+        c, n = by_class.shape
+        m = self.cfg.game.num_choices
+        classes = torch.rand(size, c, generator=gen).argsort(1)[:, :m]  # [B, M] distinct
+        inst = torch.randint(0, n, (size, m), generator=gen)
+        target = torch.randint(0, m, (size,), generator=gen)
+        ctx = by_class[classes, inst]  # [B, M] indices into the split
+        t_cls = classes.gather(1, target[:, None])[:, 0]
+        t_inst = inst.gather(1, target[:, None])[:, 0]
+        s_inst = (t_inst + 1 + torch.randint(0, n - 1, (size,), generator=gen)) % n
+        return self._make_batch(sp, by_class[t_cls, s_inst], ctx, target)
+
+    def _make_batch(self, sp, sender_idx, ctx_idx, target) -> Batch:
+        dev = self.device
+        sender_idx, ctx_idx = sender_idx.to(dev), ctx_idx.to(dev)
+        return Batch(
+            sp["sketch"][sender_idx], sp["feats"][sender_idx], sp["feats"][ctx_idx], target.to(dev)
+        )
+
+    # ---------------------------------------------------------------- schedules
+    def lrs(self, i: int) -> tuple[float, float]:
+        """(sender, receiver) learning rates at 0-based iteration i [ref]."""
+        o = self.cfg.optim
+        if i < o.warmup:
+            sender = o.lr * (i + 1) / o.warmup if self.train_sender else o.lr
+            return sender, o.lr
+        k = (i - o.warmup) / o.decay_every
+        receiver = o.lr * o.receiver_decay**k
+        return o.lr * o.sender_decay**k, max(receiver, min(o.lr, o.receiver_lr_floor))
+
+    # ---------------------------------------------------------------- training
+    def train_step(self) -> dict[str, float]:
+        cfg, a = self.cfg, self.agents
+        lr_s, lr_r = self.lrs(self.iteration)
+        for opt, lr in ((self.opt_sender, lr_s), (self.opt_receiver, lr_r)):
+            for g in opt.param_groups:
+                g["lr"] = lr
+        start = time.perf_counter()
+        batch = self._batch("seen", cfg.optim.batch_size, self.data_gen)
+        setting = cfg.game.setting
+        surrogate = setting not in ("retrieve", "cumulative")
+        ro = rollout(
+            a,
+            batch,
+            cfg.steps,
+            early_decision=self.early_decision,
+            noise=cfg.agent.sender_noise,
+            sample=True,
+            with_values=surrogate,
+            grad_sender=self.train_sender,
+            stop_early=self.device.type == "cpu",
+            generator=self.play_gen,
+        )
+        actor, value = self._losses(ro, batch)
+        for opt in (self.opt_sender, self.opt_receiver, self.opt_value):
+            opt.zero_grad(set_to_none=True)
+        self._check("actor_loss", actor)
+        self._check("value_loss", value)
+        (actor + value).backward()  # value's params see only the value loss (frozen in actor)
+        self._check_grads()
+        if self.train_sender:
+            self.opt_sender.step()
+        self.opt_receiver.step()
+        if surrogate:
+            self.opt_value.step()
+        self.iteration += 1
+        return {
+            "train_acc": ro.correct.float().mean().item(),
+            "train_steps": ro.game_steps.float().mean().item(),
+            "actor_loss": actor.item(),
+            "value_loss": value.item(),
+            "lr_sender": lr_s if self.train_sender else 0.0,
+            "lr_receiver": lr_r,
+            "iter_time_s": time.perf_counter() - start,
+        }
+
+    def _losses(self, ro: Rollout, batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:
+        g = self.cfg.game
+        zero = ro.probs.new_zeros(())
+        if g.setting == "retrieve":
+            last = ro.probs[:, -1].gather(1, ro.actions[:, -1:])[:, 0]
+            return reinforce_final(torch.log(last.clamp_min(1e-12)), ro.rewards[:, -1]), zero
+        if g.setting == "cumulative":
+            p = ro.probs.gather(2, ro.actions[..., None])[..., 0]
+            return reinforce_cumulative(
+                torch.log(p.clamp_min(1e-12)), ro.rewards, ro.done, g.gamma
+            ), zero
+        return surrogate_losses(
+            ro.probs, batch.target, ro.rewards, ro.done, ro.next_values, ro.values, g.gamma, g.lam
+        )
+
+    def _check(self, name: str, t: torch.Tensor) -> None:
+        if not torch.isfinite(t).all():
+            raise TrainingDiverged(
+                f"{name} is {t.item()} at iteration {self.iteration + 1} "
+                f"({trial_name(self.cfg)}): lower lr or check the data"
+            )
+
+    def _check_grads(self) -> None:
+        for part in ("sender", "receiver", "value"):
+            for n, p in getattr(self.agents, part).named_parameters():
+                if p.grad is not None and not torch.isfinite(p.grad).all():
+                    raise TrainingDiverged(
+                        f"gradient of {part}.{n} is not finite at iteration "
+                        f"{self.iteration + 1} ({trial_name(self.cfg)}): lower lr"
+                    )
+
+    # ---------------------------------------------------------------- evaluation
+    @torch.no_grad()
+    def _play(self, batch: Batch) -> Rollout:
+        return rollout(self.agents, batch, self.cfg.steps, early_decision=self.early_decision)
+
+    def validate(self) -> dict[str, float]:
+        """10 (val_batches) random seen batches, greedy; the k-step probe from the same games."""
+        gen = torch.Generator().manual_seed(self.cfg.seed * 1_000_003 + self.iteration)
+        acc, steps, kway = [], [], {k: [] for k in KSTEPS}
+        for _ in range(self.cfg.val_batches):
+            batch = self._batch("seen", self.cfg.optim.batch_size, gen)
+            ro = self._play(batch)
+            acc.append(ro.correct.float().mean().item())
+            steps.append(ro.game_steps.float().mean().item())
+            for k in KSTEPS:
+                if k <= ro.kway.shape[1]:
+                    kway[k].append((ro.kway[:, k - 1] == batch.target).float().mean().item())
+        out = {"val_acc": float(np.mean(acc)), "val_steps": float(np.mean(steps))}
+        for k in KSTEPS:
+            out[f"val_acc_{k}"] = float(np.mean(kway[k])) if kway[k] else math.nan
+        return out
+
+    def test(self, games: dict[str, dict[str, np.ndarray]]) -> tuple[list[dict], dict]:
+        """Play the fixed test games of each split; canvases of the seen ones for conventions."""
+        rows, arrays = [], {}
+        for split in SPLITS:
+            g = games[split]
+            sp = self.splits[split]
+            n = len(g["sender"])
+            cor, stp, canv = [], [], []
+            for lo in range(0, n, 256):
+                sl = slice(lo, lo + 256)
+                batch = self._make_batch(
+                    sp,
+                    torch.as_tensor(g["sender"][sl]).long(),
+                    torch.as_tensor(g["context"][sl]).long(),
+                    torch.as_tensor(g["target"][sl]).long(),
+                )
+                ro = self._play(batch)
+                cor.append(ro.correct.cpu())
+                stp.append(ro.game_steps.cpu())
+                canv.append(ro.final_canvas[:, 0].cpu())
+            cor_t, stp_t = torch.cat(cor), torch.cat(stp)
+            rows.append(
+                {
+                    "split": split,
+                    "acc": cor_t.float().mean().item(),
+                    "steps": stp_t.float().mean().item(),
+                    "games": n,
+                }
+            )
+            if split == "seen":
+                arrays = {
+                    "canvases": (torch.cat(canv).clamp(0, 1) * 255).round().to(torch.uint8).numpy(),
+                    "labels": sp["labels"][torch.as_tensor(g["sender"]).long()].numpy(),
+                    "sender": np.asarray(g["sender"], dtype=np.int64),
+                    "steps": stp_t.numpy().astype(np.int64),
+                    "correct": cor_t.numpy(),
+                    "class_names": np.asarray(self.ds.train_classes),
+                }
+        return rows, arrays
+
+    # ---------------------------------------------------------------- checkpoints
+    def state_bytes(self) -> bytes:
+        a = self.agents
+        state = {
+            "iteration": self.iteration,
+            "sender": a.sender.state_dict(),
+            "receiver": a.receiver.state_dict(),
+            "value": a.value.state_dict(),
+            "opt_sender": self.opt_sender.state_dict(),
+            "opt_receiver": self.opt_receiver.state_dict(),
+            "opt_value": self.opt_value.state_dict(),
+            "data_gen": self.data_gen.get_state(),
+            "play_gen": self.play_gen.get_state(),
+            "config": self.cfg.to_flat(),
+        }
+        buf = io.BytesIO()
+        torch.save(state, buf)
+        return buf.getvalue()
+
+    def load_bytes(self, data: bytes) -> None:
+        st = torch.load(io.BytesIO(data), map_location=self.device, weights_only=False)
+        a = self.agents
+        a.sender.load_state_dict(st["sender"])
+        a.receiver.load_state_dict(st["receiver"])
+        a.value.load_state_dict(st["value"])
+        self.opt_sender.load_state_dict(st["opt_sender"])
+        self.opt_receiver.load_state_dict(st["opt_receiver"])
+        self.opt_value.load_state_dict(st["opt_value"])
+        self.data_gen.set_state(st["data_gen"])
+        self.play_gen.set_state(
+            st["play_gen"].cpu() if self.device.type == "cpu" else st["play_gen"]
+        )
+        self.iteration = int(st["iteration"])
+
+
+METRIC_COLUMNS = (
+    "train_acc",
+    "train_steps",
+    "val_acc",
+    "val_steps",
+    "val_acc_1",
+    "val_acc_3",
+    "val_acc_5",
+    "val_acc_7",
+    "actor_loss",
+    "value_loss",
+    "lr_sender",
+    "lr_receiver",
+    "iter_time_s",
+)
+
+
+def _ident(cfg: TrialConfig) -> dict[str, Any]:
+    return {
+        "trial": trial_name(cfg),
+        "setting": cfg.game.setting,
+        "seed": cfg.seed,
+        "gamma": cfg.game.gamma,
+    }
+
+
+def run_trial(
+    cfg: TrialConfig,
+    sink: Sink,
+    state: bytes | None = None,
+    sender_init: bytes | None = None,
+    dataset=None,
+) -> dict[str, float]:
+    """Train to ``cfg.optim.iterations``, resuming from ``state``; returns the last metrics."""
+    from trainables.data import test_games
+
+    if cfg.threads and resolve_device(cfg.device).type == "cpu":
+        torch.set_num_threads(cfg.threads)
+    trial = Trial(cfg, sender_init=sender_init, dataset=dataset)
+    if state is not None:
+        trial.load_bytes(state)
+    sink.start(trial.iteration, cfg.to_flat())
+    games = {s: test_games(trial.ds, s) for s in SPLITS}
+    ident = _ident(cfg)
+    last: dict[str, float] = {}
+    if trial.iteration == 0:
+        _evaluate(trial, games, sink, ident)
+    buffer: list[dict] = []
+    try:
+        while trial.iteration < cfg.optim.iterations:
+            row = dict.fromkeys(METRIC_COLUMNS, math.nan)
+            row.update(trial.train_step())
+            i = trial.iteration
+            if i % cfg.val_every == 0 or i == cfg.optim.iterations:
+                row.update(trial.validate())
+            buffer.append({**ident, "iteration": i, **row})
+            last.update({k: v for k, v in row.items() if not math.isnan(v)})
+            if i % cfg.test_every == 0 or i == cfg.optim.iterations:
+                last.update(_evaluate(trial, games, sink, ident))
+            if i % cfg.flush_every == 0 or i == cfg.optim.iterations:
+                sink.metrics(buffer)
+                buffer = []
+                sink.checkpoint(trial.state_bytes(), i, {"iteration": i, **last})
+    finally:
+        if buffer:  # keep the rows up to a failure
+            sink.metrics(buffer)
+    return {"iteration": trial.iteration, **last}
+
+
+def _evaluate(trial: Trial, games, sink: Sink, ident: dict) -> dict[str, float]:
+    rows, arrays = trial.test(games)
+    i = trial.iteration
+    sink.evals([{**ident, "iteration": i, **r} for r in rows])
+    meta = {
+        "dataset": trial.cfg.data.dataset,
+        **ident,
+        "iteration": i,
+        "canvas_size": trial.cfg.agent.canvas_size,
+        "backbone": trial.cfg.agent.backbone,
+    }
+    import json
+
+    sink.canvases(i, {**arrays, "meta": np.asarray(json.dumps(meta))})
+    return {f"test_{r['split']}_acc": r["acc"] for r in rows}
