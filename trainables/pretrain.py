@@ -40,10 +40,13 @@ def cache_root() -> Path:
     return Path(os.environ.get("SKETCHSWEEP_CACHE", Path.home() / ".cache" / "sketchsweep"))
 
 
-def sender_key(cfg: TrialConfig, fingerprint: str) -> str:
+def sender_key(cfg: TrialConfig, ds) -> str:
+    """Content key of a pretrained sender: the dataset's files and split, its sketches, the
+    canvas and the sender's config (T is max_steps, so one-step shares complete's sender)."""
     flat = cfg.to_flat()
-    # max_steps of the game the sender is taught to draw in: T, not the trial's one-step T = 1.
-    blob = json.dumps({"dataset": fingerprint, **{k: flat[k] for k in KEY_FIELDS}}, sort_keys=True)
+    content = {"dataset": ds.fingerprint, "sketch_source": ds.sketch_source,
+               **{k: flat[k] for k in KEY_FIELDS}}
+    blob = json.dumps(content, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -157,7 +160,7 @@ def pretrained_sender(cfg: TrialConfig, progress: bool = False, dataset=None) ->
     from trainables.data import load_dataset
 
     ds = dataset if dataset is not None else load_dataset(cfg.data, size=cfg.agent.canvas_size)
-    key = sender_key(cfg, ds.fingerprint)
+    key = sender_key(cfg, ds)
     folder = cache_root() / "senders"
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{key}.pt"

@@ -1,0 +1,106 @@
+"""``sketchsweep data info|sheet``: what a dataset holds, and a contact sheet to eyeball it."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import TextIO
+
+import cv2
+import numpy as np
+
+from trainables.config import DataConfig
+from trainables.data import SPLITS, DataError, Dataset, describe, load_dataset
+
+THUMB = 48
+"""Side of one thumbnail in the contact sheet, in pixels."""
+LABEL_WIDTH = 150
+"""Width of the class-name column of the sheet."""
+MAX_PER_ROW = 20
+"""Most images of one class shown in the sheet."""
+
+
+def info(dataset: str, as_json: bool, out: TextIO | None = None) -> int:
+    """Print what ``dataset`` holds (``as_json``: one JSON object); returns the exit code."""
+    out = out or sys.stdout
+    summary = describe(load_dataset(DataConfig(dataset=dataset)))
+    if as_json:
+        out.write(json.dumps(summary) + "\n")
+        return 0
+    for key in ("name", "layout", "root", "resolution", "sketch_source", "fingerprint"):
+        out.write(f"{key}: {summary[key]}\n")
+    out.write(
+        f"train_classes ({len(summary['train_classes'])}): {' '.join(summary['train_classes'])}\n"
+    )
+    out.write(
+        f"unseen_classes ({len(summary['unseen_classes'])}): {' '.join(summary['unseen_classes'])}\n"
+    )
+    for split in SPLITS:
+        out.write(f"{split}: {summary[split]} images, test games {summary['test_games'][split]}\n")
+    return 0
+
+
+def sheet(dataset: str, out_png: str) -> int:
+    """Write a contact sheet: a row per class, each image followed by its sketch."""
+    if not out_png.lower().endswith(".png"):
+        raise DataError(f"contact sheet {out_png} must be a .png file: end --out with .png")
+    canvas = contact_sheet(load_dataset(DataConfig(dataset=dataset)))
+    Path(out_png).parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(out_png, cv2.cvtColor(canvas, cv2.COLOR_RGB2BGR)):
+        raise DataError(f"cannot write {out_png}: choose a writable --out path")
+    print(f"wrote {out_png} ({canvas.shape[1]}x{canvas.shape[0]})")
+    return 0
+
+
+def contact_sheet(ds: Dataset) -> np.ndarray:
+    """uint8 [rows * THUMB, W, 3] RGB: training classes (seen, then unseen instance), then unseen."""
+    rows = []
+    for label, name in enumerate(ds.train_classes):
+        rows.append(_row(name, [(ds.seen, label), (ds.unseen_instance, label)]))
+    for label, name in enumerate(ds.unseen_classes):
+        rows.append(_row(f"{name} (unseen)", [(ds.unseen_class, label)]))
+    width = max(r.shape[1] for r in rows)
+    return np.concatenate([np.pad(r, ((0, 0), (0, width - r.shape[1]), (0, 0))) for r in rows])
+
+
+def _row(title: str, parts: list) -> np.ndarray:
+    thumbs = []
+    for split, label in parts:
+        for i in np.flatnonzero(split.labels == label):
+            sketch = np.repeat(split.sketches[i][..., None], 3, axis=2)
+            thumbs += [_thumb(split.images[i]), _thumb(sketch)]
+    thumbs = thumbs[: 2 * MAX_PER_ROW]
+    label = np.full((THUMB, LABEL_WIDTH, 3), 255, np.uint8)
+    cv2.putText(
+        label, title[:22], (3, THUMB // 2 + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1
+    )
+    return np.concatenate([label, *thumbs], axis=1)
+
+
+def _thumb(image: np.ndarray) -> np.ndarray:
+    small = cv2.resize(image, (THUMB - 2, THUMB - 2), interpolation=cv2.INTER_AREA)
+    return np.pad(small, ((1, 1), (1, 1), (0, 0)), constant_values=128)
+
+
+def add_parsers(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``data info`` and ``data sheet`` on the CLI's subparsers."""
+    data = subparsers.add_parser("data", help="inspect a dataset")
+    sub = data.add_subparsers(dest="data_command", required=True)
+    p = sub.add_parser("info", help="classes, split sizes and test-game files of a dataset")
+    p.add_argument("--dataset", default="emoji40", help="'emoji40' (bundled) or a folder")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_info_cmd)
+    p = sub.add_parser("sheet", help="contact sheet PNG: every image beside its sketch")
+    p.add_argument("--dataset", default="emoji40", help="'emoji40' (bundled) or a folder")
+    p.add_argument("--out", required=True, help="PNG file to write")
+    p.set_defaults(func=_sheet_cmd)
+
+
+def _info_cmd(args: argparse.Namespace) -> int:
+    return info(args.dataset, args.json)
+
+
+def _sheet_cmd(args: argparse.Namespace) -> int:
+    return sheet(args.dataset, args.out)

@@ -1,0 +1,112 @@
+"""Receiver backbones: real ImageNet weights, frozen, and clear errors when weights are missing."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+
+from trainables import backbones
+from trainables.backbones import BackboneError, load_backbone, random_backbone
+
+# ImageNet class indices (torchvision's category list)
+BUILDINGS = {
+    442,
+    483,
+    497,
+    538,
+    663,
+    698,
+    832,
+}  # bell cote castle church dome monastery palace stupa
+DAISY = 985
+
+
+@pytest.fixture(scope="module")
+def lite0():
+    return load_backbone("efficientnet_lite0")
+
+
+def _photo(name: str, size: int) -> torch.Tensor:
+    """scikit-learn's sample photo ``name``, centre-cropped and resized: [1, 3, size, size]."""
+    from sklearn.datasets import load_sample_image
+
+    img = np.array(load_sample_image(name))
+    h, w, _ = img.shape
+    s = min(h, w)
+    img = img[(h - s) // 2 : (h - s) // 2 + s, (w - s) // 2 : (w - s) // 2 + s]
+    x = torch.from_numpy(img).permute(2, 0, 1)[None].float() / 255
+    return F.interpolate(x, size=(size, size), mode="bilinear", antialias=True)
+
+
+def test_lite0_imagenet_top5(lite0):
+    with torch.no_grad():
+        temple = lite0.classify(_photo("china.jpg", 224)).topk(5).indices[0].tolist()
+        flower = lite0.classify(_photo("flower.jpg", 224)).topk(5).indices[0].tolist()
+        temple128 = lite0.classify(_photo("china.jpg", 128)).topk(5).indices[0].tolist()
+    # measured: [442 bell cote, 698 palace, 483 castle, 497 church, 538 dome]
+    assert temple[0] in BUILDINGS and len(BUILDINGS & set(temple)) >= 4
+    assert DAISY in flower  # measured: daisy first, at 10%
+    assert temple128[0] in BUILDINGS and len(BUILDINGS & set(temple128)) >= 4
+
+
+def test_lite0_features_frozen_and_any_size(lite0):
+    assert lite0.feature_dim == 1280
+    assert not any(p.requires_grad for p in lite0.parameters())
+    lite0.train()  # stays in eval: BatchNorm statistics frozen
+    assert not any(m.training for m in lite0.modules())
+    for size in (64, 128):
+        x = torch.rand(2, 3, size, size)
+        assert lite0(x).shape == (2, 1280)
+    gray = torch.rand(2, 1, 64, 64, requires_grad=True)
+    feats = lite0(gray)
+    assert torch.allclose(feats, lite0(gray.detach().repeat(1, 3, 1, 1)), atol=1e-5)
+    feats.sum().backward()  # the sender's gradient reaches the canvas through f_R
+    assert gray.grad is not None and gray.grad.abs().sum() > 0
+    with pytest.raises(BackboneError, match="takes"):
+        lite0(torch.rand(2, 64, 64))
+
+
+def test_vgg16_missing_weights_is_a_quick_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setenv("TORCH_HOME", str(tmp_path / "torch"))
+    monkeypatch.delenv("SKETCHSWEEP_OFFLINE", raising=False)
+    # a download attempt that is refused at once: nothing leaves this machine, nothing hangs
+    monkeypatch.setattr(backbones, "VGG16_URL", "http://127.0.0.1:9/vgg16-397923af.pth")
+    start = time.perf_counter()
+    with pytest.raises(BackboneError) as err:
+        load_backbone("vgg16")
+    assert time.perf_counter() - start < 15
+    expected = tmp_path / "torch" / "hub" / "checkpoints" / "vgg16-397923af.pth"
+    assert str(expected) in str(err.value) and "backbone_weights:" in str(err.value)
+    assert "\n" not in str(err.value)
+    monkeypatch.setenv("SKETCHSWEEP_OFFLINE", "1")
+    with pytest.raises(BackboneError, match="vgg16-397923af.pth"):
+        load_backbone("vgg16")
+
+
+def test_bad_weights_files(tmp_path):
+    with pytest.raises(BackboneError, match="does not exist"):
+        load_backbone("vgg16", str(tmp_path / "missing.pth"))
+    junk = tmp_path / "junk.pth"
+    junk.write_bytes(b"truncated")
+    with pytest.raises(BackboneError, match="junk.pth cannot be loaded"):
+        load_backbone("efficientnet_lite0", str(junk))
+
+
+def test_unknown_backbone_lists_names():
+    with pytest.raises(BackboneError, match="efficientnet_lite0, vgg16"):
+        load_backbone("resnet9000")
+
+
+def test_random_vgg16_shapes():
+    net = random_backbone("vgg16")
+    assert net.name == "random_vgg16" and net.feature_dim == 4096
+    x = torch.rand(1, 3, 64, 64)
+    with torch.no_grad():
+        feats, logits = net(x), net.classify(x)
+    assert feats.shape == (1, 4096) and logits.shape == (1, 1000)
+    assert (feats >= 0).all()  # fc7 after its ReLU
+    assert not any(p.requires_grad for p in net.parameters())
