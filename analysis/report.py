@@ -1,0 +1,265 @@
+"""Every figure and table of an experiment into one folder, with a report.md that shows them.
+
+Works on a sweep that is still running: whatever an output needs and does not find yet (evals,
+sketches, word vectors, a backbone's weights) skips that output with a note in report.md.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from analysis import conventions, curves, tables
+from analysis.aggregate import label, setting_rank
+from analysis.load import Results, load
+from trainables.errors import UserError
+
+FIXED_OUTPUTS = [
+    "curves.png", "steps.png", "kstep.png", "table1.csv", "table1.md", "symbolicity.csv",
+    "symbolicity.png", "semanticity.csv", "report.md",
+]  # fmt: skip
+
+
+@dataclass
+class _Log:
+    """What was made (name -> path) and what was skipped (notes), in order."""
+
+    made: dict[str, Path] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    @contextmanager
+    def step(self, what: str) -> Iterator[None]:
+        """Run one output; an exception or a warning becomes a note, never a crash."""
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                yield
+            except UserError as e:
+                self.notes.append(f"{what}: skipped: {e}")
+            except Exception as e:
+                self.notes.append(f"{what}: skipped: {type(e).__name__}: {e}")
+        for w in caught:
+            if not issubclass(w.category, (DeprecationWarning, FutureWarning)):
+                self.notes.append(f"{what}: {w.message}")
+
+
+def slug(setting: str, gamma: float) -> str:
+    """File-name form of a label: ``complete``, ``complete_g0.95``."""
+    name = label(setting, gamma)
+    if name != setting:
+        name = f"{setting}_g{gamma:g}"
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name)
+
+
+def _clear(out: Path) -> None:
+    """Remove this module's outputs of an earlier run, so none is shown stale."""
+    stale = [out / n for n in FIXED_OUTPUTS] + [
+        *out.glob("tsne_*.png"),
+        *out.glob("evolution_*.png"),
+    ]
+    for p in stale:
+        p.unlink(missing_ok=True)
+
+
+def header(results: Results) -> list[str]:
+    """What the report covers: trials, settings, seeds, iterations, and whether it is a snapshot."""
+    m = results.metrics
+    last = m.groupby("trial")["iteration"].max()
+    planned = {t: results.configs.get(t, {}).get("iterations") for t in last.index}
+    running = [t for t, it in last.items() if planned[t] is not None and it < planned[t]]
+    unknown = [t for t in last.index if planned[t] is None]
+    waiting = sorted(set(results.configs) - set(last.index))
+    keys = sorted(
+        m[["setting", "gamma"]].drop_duplicates().itertuples(index=False),
+        key=lambda k: (setting_rank(k[0]), k[1]),
+    )
+    lines = [
+        f"- experiment: `{results.path}`",
+        f"- {len(last)} trials with metrics: {len(keys)} (setting, gamma) "
+        f"({', '.join(label(s, g) for s, g in keys)}), "
+        f"seeds {', '.join(str(s) for s in sorted(m['seed'].unique()))}",
+        f"- iterations reached per trial: {int(last.min())}–{int(last.max())}"
+        + (
+            f" (configured: {', '.join(str(i) for i in sorted({p for p in planned.values() if p}))})"
+            if any(planned.values())
+            else ""
+        ),
+        f"- evaluation points: {results.evals['iteration'].nunique()}, "
+        f"evaluation rows: {len(results.evals)}",
+    ]
+    if running or waiting:
+        lines.append(
+            f"- **snapshot**: {len(running)} trials still running"
+            + (f", {len(waiting)} configured with no metrics yet" if waiting else "")
+            + "; numbers will change"
+        )
+    elif unknown:
+        lines.append(f"- {len(unknown)} trials have no config: cannot tell whether they finished")
+    else:
+        lines.append("- all trials reached their configured iterations")
+    return lines
+
+
+def _table_md(df: pd.DataFrame, value_name: str) -> str:
+    rows = ["| setting | " + value_name + " | seeds | iteration |", "|---|---|---|---|"]
+    for r in df.itertuples():
+        sd = "–" if math.isnan(r.sd) else f"{r.sd:.2f}"
+        its = (
+            "–"
+            if r.iteration_max < 0
+            else (
+                str(r.iteration_max)
+                if r.iteration_min == r.iteration_max
+                else f"{r.iteration_min}–{r.iteration_max}"
+            )
+        )
+        rows.append(f"| {r.label} | {r.mean:.2f} ± {sd} | {r.n_seeds} | {its} |")
+    return "\n".join(rows) + "\n"
+
+
+def write_report(
+    exp_dir: str | Path,
+    out: str | Path | None = None,
+    setting: str | None = None,
+    at: int | None = None,
+    features_fn: conventions.FeaturesFn | None = None,
+    vectors_fn: conventions.VectorsFn | None = None,
+    images_fn: conventions.ImagesFn | None = None,
+) -> Path:
+    """Write every output of ``exp_dir`` into ``out`` (default ``<exp_dir>/analysis``) and
+    return the path of its report.md. ``at``: the iteration of Table 1 and the conventions
+    (default each trial's last evaluation); ``setting``: the k-step plot's setting."""
+    exp_dir = Path(exp_dir)
+    log = _Log()
+    if not exp_dir.is_dir():
+        raise UserError(
+            f"experiment folder {exp_dir} does not exist: pass a sweep's or trial's folder"
+        )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        results = load(exp_dir)
+    log.notes += [f"loading: {w.message}" for w in caught]
+    if results.metrics.empty:
+        raise UserError(f"{exp_dir} has no metrics yet: wait for the first flush or check the path")
+    settings = sorted(results.metrics["setting"].unique(), key=setting_rank)
+    if setting is not None and setting not in settings:
+        raise UserError(
+            f"setting {setting!r} is not in {exp_dir}: use one of {', '.join(settings)}"
+        )
+    kstep_setting = setting or ("complete" if "complete" in settings else settings[0])
+    out = Path(out) if out is not None else exp_dir / "analysis"
+    out.mkdir(parents=True, exist_ok=True)
+    _clear(out)
+
+    m = results.metrics
+    with log.step("curves.png"):
+        log.made["curves.png"] = curves.plot_curves(m, out / "curves.png")
+    with log.step("steps.png"):
+        log.made["steps.png"] = curves.plot_steps(m, out / "steps.png")
+    with log.step("kstep.png"):
+        log.made["kstep.png"] = curves.plot_kstep(m, kstep_setting, out / "kstep.png")
+
+    table = tables.table1(results.evals, at=at)
+    with log.step("table1"):
+        log.made["table1.csv"] = tables.write_csv(table, out / "table1.csv")
+        md = tables.to_markdown(table)
+        (out / "table1.md").write_text(md)
+        log.made["table1.md"] = out / "table1.md"
+        if table.empty:
+            log.notes.append(
+                "table1: no evaluations" + (f" at iteration {at}" if at else "") + " yet"
+            )
+
+    sym = sem = pd.DataFrame()
+    sketches: list[conventions.Sketches] = []
+    with log.step("conventions"):
+        sketches = conventions.sketch_features(results, at=at, features_fn=features_fn)
+        if not sketches:
+            log.notes.append(
+                "conventions: no sketches" + (f" at iteration {at}" if at else "") + " yet"
+            )
+        images = conventions.reference_images(results, sketches, features_fn, images_fn)
+        per_trial = conventions.convention_per_trial(
+            results, at, features_fn, vectors_fn, images_fn, sketches=sketches, images=images
+        )
+        sym, sem = conventions.convention_metrics(results, per_trial=per_trial)
+        for name, df in (("symbolicity.csv", sym), ("semanticity.csv", sem)):
+            df.to_csv(out / name, index=False)
+            log.made[name] = out / name
+        if images is not None:
+            sketches = [images, *sketches]
+    if not sym.empty:
+        with log.step("symbolicity.png"):
+            chance = 1 / len(sketches[0].class_names) if sketches else None
+            log.made["symbolicity.png"] = conventions.plot_symbolicity(
+                sym, out / "symbolicity.png", chance
+            )
+    _per_setting(results, sketches, out, log)
+    return _write_md(results, out, log, table, sym, sem, kstep_setting)
+
+
+def _per_setting(
+    results: Results, sketches: list[conventions.Sketches], out: Path, log: _Log
+) -> None:
+    """t-SNE (lowest seed at the chosen point) and evolution grid (lowest seed) per (setting, gamma)."""
+    chosen: dict[tuple[str, float], conventions.Sketches] = {}
+    for s in sorted(sketches, key=lambda s: s.seed):
+        chosen.setdefault((s.setting, 0.0 if s.setting == "images" else s.gamma), s)
+
+    def order(key: tuple[str, float]) -> tuple:
+        return (key[0] != "images", setting_rank(key[0]), key[1])
+
+    for (setting, gamma), s in sorted(chosen.items(), key=lambda kv: order(kv[0])):
+        name = "images" if setting == "images" else slug(setting, gamma)
+        what = f"tsne_{name}.png"
+        title = (
+            "seen images"
+            if setting == "images"
+            else f"{label(setting, gamma)}, seed {s.seed}, iteration {s.iteration}"
+        )
+        with log.step(what):
+            log.made[what] = conventions.tsne_plot(
+                s.features, s.labels, s.class_names, out / what, title
+            )
+        if setting != "images":
+            what = f"evolution_{name}.png"
+            with log.step(what):
+                log.made[what] = conventions.evolution_grid(results, s.trial, out / what)
+
+
+def _write_md(results, out, log, table, sym, sem, kstep_setting) -> Path:
+    def img(name: str, caption: str) -> list[str]:
+        return (
+            [f"![{caption}]({name})", ""]
+            if name in log.made
+            else [f"_{caption}: not drawn (see notes)_", ""]
+        )
+
+    lines = ["# sketchsweep analysis", "", *header(results), ""]
+    lines += ["## Curves (Fig. 3)", ""]
+    lines += img("curves.png", "validation accuracy") + img("steps.png", "average steps")
+    lines += img("kstep.png", f"k-step prediction accuracy ({kstep_setting})")
+    lines += ["## Table 1: test games", "", tables.to_markdown(table), ""]
+    lines += ["## Symbolicity (linear probe on frozen features)", ""]
+    lines += [_table_md(sym, "accuracy") if not sym.empty else "_not measured (see notes)_", ""]
+    lines += img("symbolicity.png", "symbolicity")
+    lines += ["## Semanticity (Table 2: Pearson r, feature vs word-vector class similarities)", ""]
+    lines += [_table_md(sem, "correlation") if not sem.empty else "_not measured (see notes)_", ""]
+    tsne = [n for n in log.made if n.startswith("tsne_")]
+    evol = [n for n in log.made if n.startswith("evolution_")]
+    lines += ["## t-SNE of the features (Fig. 4)", ""]
+    lines += [ln for n in tsne for ln in img(n, n[5:-4])] or ["_none drawn (see notes)_", ""]
+    lines += ["## Evolution of the final canvases (Fig. 5)", ""]
+    lines += [ln for n in evol for ln in img(n, n[10:-4])] or ["_none drawn (see notes)_", ""]
+    if log.notes:
+        lines += ["## Notes", "", *(f"- {n}" for n in dict.fromkeys(log.notes)), ""]
+    path = out / "report.md"
+    path.write_text("\n".join(lines))
+    return path

@@ -1,0 +1,162 @@
+"""A hand-made experiment folder in the results layout (docs/layout.md), with known values."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from analysis.load import EVALS_COLUMNS, METRIC_VALUES, METRICS_COLUMNS, SPLITS
+
+N_CLASSES, PER_CLASS, SIDE = 6, 6, 16
+CLASS_NAMES = [f"class{i}" for i in range(N_CLASSES)]
+OFFSET = {"complete": 0.5, "max-step": 0.3, "retrieve": 0.6}
+
+
+def trial_name(setting: str, seed: int, gamma: float) -> str:
+    return f"{setting}_s{seed}_g{gamma:g}"
+
+
+def metric_value(setting: str, seed: int, gamma: float, it: int) -> float:
+    """The val_acc written for one point: known, different per seed, setting and gamma."""
+    return OFFSET[setting] + 0.01 * seed + (gamma - 0.85) + it / 1000
+
+
+def write_parquet(df: pd.DataFrame, columns: dict[str, str], path: Path) -> None:
+    types = {"str": pa.string(), "int64": pa.int64(), "float64": pa.float64()}
+    schema = pa.schema([(c, types[d]) for c, d in columns.items()])
+    pq.write_table(
+        pa.Table.from_pandas(df[list(columns)], schema=schema, preserve_index=False), path
+    )
+
+
+def metrics_rows(setting, seed, gamma, iterations, val_every) -> pd.DataFrame:
+    its = np.asarray(list(iterations), np.int64)
+    df = pd.DataFrame(
+        {
+            "trial": trial_name(setting, seed, gamma),
+            "setting": setting,
+            "seed": seed,
+            "gamma": gamma,
+            "iteration": its,
+        }
+    )
+    for c in METRIC_VALUES:
+        df[c] = 0.1 * seed + its / 100
+    val = its % val_every == 0
+    for c in [c for c in METRIC_VALUES if c.startswith("val_")]:
+        df[c] = np.where(val, [metric_value(setting, seed, gamma, i) for i in its], np.nan)
+    df["val_steps"] = np.where(val, 1.0 + seed, np.nan)
+    return df
+
+
+def canvases_for(seed: int, iteration: int, rng: np.random.Generator) -> np.ndarray:
+    """uint8 [N, SIDE, SIDE]: class c draws a bright row at 2c, plus noise (separable)."""
+    labels = np.repeat(np.arange(N_CLASSES), PER_CLASS)
+    c = rng.integers(0, 40, size=(len(labels), SIDE, SIDE), dtype=np.uint8)
+    c[np.arange(len(labels)), 2 * labels, :] = 255
+    return c
+
+
+def write_sketches(root: Path, setting, seed, gamma, iteration, rng) -> None:
+    trial = trial_name(setting, seed, gamma)
+    folder = root / "sketches" / trial
+    folder.mkdir(parents=True, exist_ok=True)
+    labels = np.repeat(np.arange(N_CLASSES), PER_CLASS).astype(np.int64)
+    meta = {
+        "dataset": "fake",
+        "setting": setting,
+        "seed": seed,
+        "gamma": gamma,
+        "iteration": iteration,
+        "canvas_size": SIDE,
+        "backbone": "efficientnet_lite0",
+    }
+    np.savez(
+        folder / f"iter_{iteration}.npz",
+        canvases=canvases_for(seed, iteration, rng),
+        labels=labels,
+        sender=np.arange(len(labels), dtype=np.int64),
+        steps=np.ones(len(labels), np.int64),
+        correct=np.ones(len(labels), bool),
+        class_names=np.array(CLASS_NAMES),
+        meta=np.array(json.dumps(meta)),
+    )
+
+
+def make_experiment(
+    root: Path,
+    keys=(("complete", 0.85), ("complete", 0.95), ("max-step", 0.85)),
+    seeds=(0, 1, 2),
+    iterations: int = 40,
+    val_every: int = 5,
+    test_every: int = 20,
+    part: int = 10,
+    sketches: bool = True,
+    evals: bool = True,
+    planned: int | None = None,
+) -> Path:
+    """Metrics in parts of ``part`` iterations, evals and sketches every ``test_every``."""
+    rng = np.random.default_rng(0)
+    for sub in ("metrics", "evals", "configs"):
+        (root / sub).mkdir(parents=True, exist_ok=True)
+    for setting, gamma in keys:
+        for seed in seeds:
+            trial = trial_name(setting, seed, gamma)
+            cfg = {
+                "setting": setting,
+                "seed": seed,
+                "gamma": gamma,
+                "iterations": planned or iterations,
+                "dataset": "fake",
+                "canvas_size": SIDE,
+            }
+            (root / "configs" / f"{trial}.json").write_text(json.dumps(cfg))
+            for first in range(1, iterations + 1, part):
+                last = min(first + part - 1, iterations)
+                df = metrics_rows(setting, seed, gamma, range(first, last + 1), val_every)
+                write_parquet(
+                    df,
+                    METRICS_COLUMNS,
+                    root / "metrics" / f"{trial}__{first:07d}-{last:07d}.parquet",
+                )
+            for it in range(test_every, iterations + 1, test_every):
+                if evals:
+                    df = pd.DataFrame(
+                        {
+                            "trial": trial,
+                            "setting": setting,
+                            "seed": seed,
+                            "gamma": gamma,
+                            "iteration": it,
+                            "split": list(SPLITS),
+                            "acc": [eval_acc(setting, seed, it, s) for s in SPLITS],
+                            "steps": [1.0 + seed + i for i in range(3)],
+                            "games": [300, 300, 100],
+                        }
+                    )
+                    write_parquet(df, EVALS_COLUMNS, root / "evals" / f"{trial}__{it}.parquet")
+                if sketches:
+                    write_sketches(root, setting, seed, gamma, it, rng)
+    return root
+
+
+def eval_acc(setting: str, seed: int, it: int, split: str) -> float:
+    return OFFSET[setting] + 0.02 * seed + it / 1000 - 0.1 * SPLITS.index(split)
+
+
+def fake_vectors(names: list[str]) -> np.ndarray:
+    rng = np.random.default_rng(len(names))
+    return rng.normal(size=(len(names), 50))
+
+
+def fake_images(meta, config):
+    """Seen 'images' [N, H, W, 3] shaped like the canvases, separable by class."""
+    rng = np.random.default_rng(1)
+    c = canvases_for(0, 0, rng)
+    labels = np.repeat(np.arange(N_CLASSES), PER_CLASS)
+    return np.repeat(c[..., None], 3, axis=-1), labels, CLASS_NAMES

@@ -1,0 +1,141 @@
+"""analysis.conventions: the two measures against direct computations, and on a fake experiment."""
+
+from __future__ import annotations
+
+import importlib.util
+
+import numpy as np
+import pytest
+from analysis_fakes import CLASS_NAMES, N_CLASSES, fake_images, fake_vectors
+from scipy.stats import pearsonr
+
+from analysis import conventions as cv
+from analysis.load import NoData, load
+
+
+def test_semanticity_matches_a_direct_computation():
+    rng = np.random.default_rng(0)
+    labels = np.repeat(np.arange(5), 4)
+    feats = rng.normal(size=(20, 8))
+    vectors = rng.normal(size=(7, 50))  # 7 classes named, 5 present
+    means = np.stack([feats[labels == c].mean(0) for c in range(5)])
+    v = vectors[:5]
+    sims_f, sims_w = [], []
+    for i in range(5):
+        for j in range(i + 1, 5):
+            sims_f.append(means[i] @ means[j] / np.linalg.norm(means[i]) / np.linalg.norm(means[j]))
+            sims_w.append(v[i] @ v[j] / np.linalg.norm(v[i]) / np.linalg.norm(v[j]))
+    expected = pearsonr(sims_f, sims_w)[0]
+    assert cv.semanticity(feats, labels, vectors) == pytest.approx(expected)
+    # features that are the word vectors themselves: r = 1
+    assert cv.semanticity(v[labels], labels, vectors) == pytest.approx(1.0)
+
+
+def test_symbolicity_separable_and_random():
+    rng = np.random.default_rng(0)
+    labels = np.repeat(np.arange(10), 20)
+    centres = rng.normal(size=(10, 16)) * 10
+    feats = centres[labels] + rng.normal(size=(200, 16))
+    assert cv.symbolicity(feats, labels) == pytest.approx(1.0)
+    noise = rng.normal(size=(600, 16))
+    random_labels = np.repeat(np.arange(3), 200)
+    acc = np.mean([cv.symbolicity(noise, random_labels, seed=s) for s in range(3)])
+    assert abs(acc - 1 / 3) < 0.1
+    with pytest.raises(NoData):
+        cv.symbolicity(feats, np.zeros(200))
+
+
+def test_pixel_features_shape():
+    x = np.zeros((4, 32, 32), np.uint8)
+    x[:, :2] = 255
+    f = cv.pixel_features(x, side=16)
+    assert f.shape == (4, 256) and f[0, 0] == pytest.approx(1.0) and f[0, 16] == 0.0
+    assert cv.pixel_features(np.zeros((2, 32, 32, 3), np.uint8)).shape == (2, 256)
+
+
+def test_convention_metrics_on_a_fake_experiment(experiment):
+    r = load(experiment)
+    per_trial = cv.convention_per_trial(
+        r, features_fn=cv.pixel_features, vectors_fn=fake_vectors, images_fn=fake_images
+    )
+    assert len(per_trial) == 9 + 3  # 9 trials + images once per seed
+    assert (per_trial.loc[per_trial["setting"] != "images", "iteration"] == 40).all()
+    assert per_trial["symbolicity"].min() == pytest.approx(1.0)  # the fake canvases are separable
+    sym, sem = cv.convention_metrics(r, per_trial=per_trial)
+    assert sym["label"].tolist() == ["images", "complete", "complete (γ=0.95)", "max-step"]
+    assert sym["n_seeds"].tolist() == [3, 3, 3, 3]
+    s = per_trial[per_trial["trial"].str.startswith("max-step")]["semanticity"]
+    row = sem[sem["label"] == "max-step"].iloc[0]
+    assert row["mean"] == pytest.approx(s.mean()) and row["sd"] == pytest.approx(s.std(ddof=1))
+    # semanticity of one trial, directly
+    z = r.canvases("complete_s1_g0.85", 40)
+    direct = cv.semanticity(
+        cv.pixel_features(z["canvases"]), z["labels"], fake_vectors(CLASS_NAMES)
+    )
+    got = per_trial.set_index("trial").loc["complete_s1_g0.85", "semanticity"]
+    assert got == pytest.approx(direct)
+
+
+def test_at_picks_that_point_and_drops_trials_without_it(experiment):
+    (experiment / "sketches" / "max-step_s1_g0.85" / "iter_20.npz").unlink()
+    r = load(experiment)
+    sk = cv.sketch_features(r, at=20, features_fn=cv.pixel_features)
+    assert len(sk) == 8 and {s.iteration for s in sk} == {20}
+
+
+def test_a_truncated_npz_falls_back_to_the_previous_point(experiment):
+    f = experiment / "sketches" / "complete_s0_g0.85" / "iter_40.npz"
+    f.write_bytes(f.read_bytes()[:100])
+    with pytest.warns(UserWarning, match="unreadable sketches"):
+        sk = cv.sketch_features(load(experiment), features_fn=cv.pixel_features)
+    assert {s.trial: s.iteration for s in sk}["complete_s0_g0.85"] == 20
+
+
+def test_missing_vectors_give_nan_semanticity_with_a_warning(experiment):
+    def no_vectors(names):
+        raise FileNotFoundError("glove")
+
+    with pytest.warns(UserWarning, match="semanticity skipped"):
+        pt = cv.convention_per_trial(
+            load(experiment),
+            features_fn=cv.pixel_features,
+            vectors_fn=no_vectors,
+            images_fn=fake_images,
+        )
+    assert pt["semanticity"].isna().all() and pt["symbolicity"].notna().all()
+
+
+def test_plots(experiment, tmp_path):
+    r = load(experiment)
+    out = cv.evolution_grid(r, "complete_s0_g0.85", tmp_path / "evo.png")
+    assert out.stat().st_size > 1000
+    rng = np.random.default_rng(0)
+    labels = np.repeat(np.arange(N_CLASSES), 6)
+    out = cv.tsne_plot(rng.normal(size=(36, 8)), labels, CLASS_NAMES, tmp_path / "t.png", "t")
+    assert out.stat().st_size > 1000
+    with pytest.raises(NoData):
+        cv.evolution_grid(r, "nope", tmp_path / "x.png")
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("trainables.backbones") is None,
+    reason="trainables.backbones not written yet",
+)
+def test_canvas_features_with_the_real_backbone():
+    x = np.random.default_rng(0).integers(0, 255, size=(3, 32, 32), dtype=np.uint8)
+    f = cv.canvas_features(x, "efficientnet_lite0", batch=2)
+    assert f.shape[0] == 3 and f.ndim == 2 and np.isfinite(f).all()
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("trainables.data") is None
+    or importlib.util.find_spec("trainables.words") is None,
+    reason="trainables.data / trainables.words not written yet",
+)
+def test_default_images_and_vectors_fit_together():
+    images, labels, names = cv.dataset_images({"dataset": "emoji40", "canvas_size": 32}, {})
+    assert images.dtype == np.uint8 and images.shape[1:] == (32, 32, 3)
+    assert len(images) == len(labels) and labels.max() < len(names)
+    vec = cv.default_vectors(names)
+    assert vec.shape == (len(names), 50)
+    assert np.isfinite(cv.semanticity(cv.pixel_features(images), labels, vec))
