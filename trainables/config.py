@@ -35,6 +35,8 @@ class GameConfig:
     """Strokes the sender emits at every step."""
     lam: float = 0.95
     """Lambda of the lambda-returns [ref]."""
+    timeout_reward: float = -1.0
+    """Reward of waiting through the last step: a failed game (ours; see README)."""
 
 
 @dataclass(frozen=True)

@@ -94,12 +94,14 @@ def rollout(
     with_values: bool = False,
     grad_sender: bool = False,
     stop_early: bool = False,
+    timeout_reward: float = -1.0,
     generator: torch.Generator | None = None,
 ) -> Rollout:
     """Play every game of ``batch`` for up to ``steps`` sender steps.
 
     early_decision False (max-step, retrieve): the receiver must wait until the last step and
     must choose there. ``sample``: draw the receiver's action from pi_R (training), else argmax.
+    ``timeout_reward``: the reward of waiting through the last step, a failed game.
     """
     b = batch.target.shape[0]
     m = batch.context_feats.shape[1]
@@ -135,11 +137,13 @@ def rollout(
             act = probs.detach().argmax(-1)
         choose = act != m
         done = ~ended & (choose | last)
+        timeout = done & ~choose  # waited through the last step: a failure
         rec["probs"].append(probs)
         rec["act"].append(act)
         rec["done"].append(done)
         correct = act == batch.target
-        rec["rew"].append(torch.where(done & choose, correct.float() * 2 - 1, 0.0))
+        reward = torch.where(done & choose, correct.float() * 2 - 1, 0.0)
+        rec["rew"].append(torch.where(timeout, timeout_reward, reward))
         rec["kway"].append(logits[:, :m].detach().argmax(-1))
         if with_values:
             rec["nval"].append(
@@ -157,7 +161,9 @@ def rollout(
         final = torch.where(done[:, None, None, None], canvas_next.detach(), final)
         was_ended = ended
         ended = ended | done
-        canvas, prev_f = canvas_next, cur_f
+        # As in the reference, a step's strokes get their gradient through this step's canvas
+        # alone: the next step starts from a detached canvas (and its features).
+        canvas, prev_f = canvas_next.detach(), cur_f.detach()
         if stop_early and bool(was_ended.all()) and not last:
             break  # every game ended before this step, which bootstrapped their waiting
     return _finish(rec, final, steps, batch.target, with_values)

@@ -58,13 +58,24 @@ def _blur(x: torch.Tensor, sigma: float) -> torch.Tensor:
     return F.conv2d(F.pad(x, (0, 0, r, r), mode="replicate"), g.view(1, 1, -1, 1))
 
 
+def _dice(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """1 - soft Dice overlap per image, averaged: 0 for equal maps, 1 for an empty canvas."""
+    inter = (a * b).sum((1, 2, 3))
+    return (1 - 2 * inter / (a.pow(2).sum((1, 2, 3)) + b.pow(2).sum((1, 2, 3)) + 1e-6)).mean()
+
+
 def draw_loss(canvas: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """Distance of canvas [B, 1, H, W] to line drawing [B, 1, H, W], sharp and blurred."""
+    """Distance of canvas [B, 1, H, W] to line drawing [B, 1, H, W].
+
+    Soft Dice at three blurs: it rewards covering the lines as much as staying on them (a
+    plain pixel distance to thin lines is smallest for an empty canvas), and the blur lets a
+    stroke feel a line a few pixels away.
+    """
     s = canvas.shape[-1] / 64
-    loss = F.mse_loss(canvas, target)
+    loss = _dice(canvas, target)
     for sigma in (1.5 * s, 4.0 * s):
-        loss = loss + F.mse_loss(_blur(canvas, sigma), _blur(target, sigma)) * 4
-    return loss
+        loss = loss + _dice(_blur(canvas, sigma), _blur(target, sigma))
+    return loss / 3
 
 
 def draw(

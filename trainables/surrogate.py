@@ -48,13 +48,12 @@ def continuation(
 def expected_value(
     probs: torch.Tensor,  # [B, R, M + 1] pi_R, last = wait
     target: torch.Tensor,  # [B]
-    cont: torch.Tensor,  # [B, R] value of waiting (see continuation)
-    gamma: float,
+    wait_value: torch.Tensor,  # [B, R] what waiting is worth: gamma G_{t+1} (see continuation)
 ) -> torch.Tensor:
     """eq. 3: V_t = sum_j pi_R(j) r_j + pi_R(wait) gamma G_{t+1}, analytic over pi_R: [B, R]."""
     m = probs.shape[-1] - 1
     r = choice_rewards(target, m)[:, None, :]  # [B, 1, M]
-    return (probs[..., :m] * r).sum(-1) + probs[..., m] * gamma * cont
+    return (probs[..., :m] * r).sum(-1) + probs[..., m] * wait_value
 
 
 def masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -71,11 +70,19 @@ def surrogate_losses(
     values: torch.Tensor,  # [B, R] v_phi(X_t) for the regression (inputs detached)
     gamma: float,
     lam: float,
+    timeout_reward: float | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """(actor loss = -mean V_t over live steps, value loss = MSE(v_phi(X_t), G_t detached))."""
+    """(actor loss = -mean V_t over live steps, value loss = MSE(v_phi(X_t), G_t detached)).
+
+    ``timeout_reward``: when the last recorded step is the game's last step T - 1, waiting
+    there ends the game as a failure with this reward instead of a discounted future.
+    """
     live = live_mask(done)
     returns = lambda_returns(rewards, next_values, done, gamma, lam)
-    v = expected_value(probs, target, continuation(returns, next_values, done), gamma)
+    wait = gamma * continuation(returns, next_values, done)
+    if timeout_reward is not None:
+        wait = torch.cat([wait[:, :-1], torch.full_like(wait[:, -1:], timeout_reward)], 1)
+    v = expected_value(probs, target, wait)
     actor = -masked_mean(v, live)
     value = masked_mean((values - returns.detach()) ** 2, live)
     return actor, value

@@ -145,6 +145,7 @@ class Trial:
             with_values=surrogate,
             grad_sender=self.train_sender,
             stop_early=self.device.type == "cpu",
+            timeout_reward=cfg.game.timeout_reward,
             generator=self.play_gen,
         )
         actor, value = self._losses(ro, batch)
@@ -181,8 +182,11 @@ class Trial:
             return reinforce_cumulative(
                 torch.log(p.clamp_min(1e-12)), ro.rewards, ro.done, g.gamma
             ), zero
+        final = ro.probs.shape[1] == ro.steps  # the recording reached step T - 1
+        timeout = g.timeout_reward if final else None
         return surrogate_losses(
-            ro.probs, batch.target, ro.rewards, ro.done, ro.next_values, ro.values, g.gamma, g.lam
+            ro.probs, batch.target, ro.rewards, ro.done, ro.next_values, ro.values, g.gamma,
+            g.lam, timeout,
         )
 
     def _check(self, name: str, t: torch.Tensor) -> None:
@@ -204,7 +208,8 @@ class Trial:
     # ---------------------------------------------------------------- evaluation
     @torch.no_grad()
     def _play(self, batch: Batch) -> Rollout:
-        return rollout(self.agents, batch, self.cfg.steps, early_decision=self.early_decision)
+        return rollout(self.agents, batch, self.cfg.steps, early_decision=self.early_decision,
+                       timeout_reward=self.cfg.game.timeout_reward)
 
     def validate(self) -> dict[str, float]:
         """10 (val_batches) random seen batches, greedy; the k-step probe from the same games."""

@@ -34,7 +34,7 @@ def test_expected_value_by_hand():
     probs = torch.tensor([[[0.5, 0.2, 0.1, 0.2]]])  # M = 3, wait last
     target = torch.tensor([0])
     cont = torch.tensor([[0.6]])
-    v = expected_value(probs, target, cont, gamma=0.85)
+    v = expected_value(probs, target, 0.85 * cont)
     assert abs(v.item() - (0.5 - 0.2 - 0.1 + 0.2 * 0.85 * 0.6)) < 1e-6
 
 
@@ -44,7 +44,7 @@ def test_expected_value_equals_monte_carlo():
     target = torch.tensor([0, 1, 2, 1])
     cont = torch.rand(4, 3, generator=gen) * 2 - 1
     gamma = 0.85
-    exact = expected_value(probs, target, cont, gamma)
+    exact = expected_value(probs, target, gamma * cont)
     n = 200_000
     acts = torch.multinomial(probs.view(-1, 4), n, replacement=True, generator=gen).view(4, 3, n)
     r = torch.where(acts == target[:, None, None], 1.0, -1.0)
@@ -95,3 +95,13 @@ def test_reinforce_cumulative_by_hand():
     # live steps 0, 1: returns 0.5 and 1
     expect = -(0.5 * torch.log(torch.tensor(0.5)) + 1.0 * torch.log(torch.tensor(0.25))) / 2
     assert abs(loss.item() - expect.item()) < 1e-6
+
+
+def test_timeout_reward_prices_waiting_at_the_last_step():
+    probs = torch.tensor([[[0.1, 0.1, 0.1, 0.7]]])
+    args = (torch.tensor([0]), torch.tensor([[-1.0]]), torch.tensor([[True]]),
+            torch.zeros(1, 1), torch.zeros(1, 1), 0.85, 0.95)
+    no_cost = surrogate_losses(probs, *args)[0]
+    cost = surrogate_losses(probs, *args, timeout_reward=-1.0)[0]
+    assert abs(no_cost.item() - 0.1) < 1e-6  # -(0.1 - 0.1 - 0.1)
+    assert abs(cost.item() - (0.1 + 0.7)) < 1e-6  # waiting now costs -1 with p = 0.7

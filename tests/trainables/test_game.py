@@ -1,0 +1,124 @@
+import math
+
+import pytest
+import torch
+from toydata import toy_overrides
+
+from trainables.config import make_config
+from trainables.trainable import Trial, run_trial
+
+
+class MemorySink:
+    def __init__(self):
+        self.rows, self.eval_rows, self.sketches, self.states = [], [], {}, {}
+
+    def start(self, iteration, config):
+        self.started = iteration
+
+    def metrics(self, rows):
+        self.rows += rows
+
+    def evals(self, rows):
+        self.eval_rows += rows
+
+    def canvases(self, iteration, arrays):
+        self.sketches[iteration] = arrays
+
+    def checkpoint(self, state, iteration, last):
+        self.states[iteration] = state
+
+
+def _cfg(toy, **over):
+    return make_config("quick", **toy_overrides(toy, **over))
+
+
+@pytest.fixture(scope="module")
+def trials(toy_dataset):
+    return {s: Trial(_cfg(toy_dataset, setting=s)) for s in ("complete", "max-step", "one-step")}
+
+
+def _batch(trial):
+    return trial._batch("seen", 8, torch.Generator().manual_seed(0))
+
+
+def test_max_step_never_decides_before_the_last_step(trials):
+    from trainables.game import rollout
+
+    tr = trials["max-step"]
+    ro = rollout(tr.agents, _batch(tr), 7, early_decision=False, sample=True, noise=0.05)
+    assert ro.done[:, :-1].sum() == 0 and ro.done[:, -1].all()
+    m = ro.probs.shape[-1] - 1
+    assert torch.equal(ro.probs[:, :-1, m], torch.ones(8, 6))  # forced to wait
+    assert ro.probs[:, -1, m].max() == 0  # forced to choose
+    assert (ro.game_steps == 7).all()
+
+
+def test_one_step_has_exactly_one_step(trials):
+    tr = trials["one-step"]
+    assert tr.cfg.steps == 1
+    row = tr.train_step()
+    assert row["train_steps"] == 1.0
+    v = tr.validate()
+    assert v["val_steps"] == 1.0 and math.isnan(v["val_acc_3"])
+
+
+def test_complete_decides_early_and_masks(trials):
+    from trainables.game import rollout
+
+    tr = trials["complete"]
+    ro = rollout(tr.agents, _batch(tr), 7, sample=True, noise=0.05, with_values=True)
+    assert (ro.done.sum(1) == 1).all()  # every game ends exactly once
+    steps = ro.game_steps
+    assert steps.min() >= 1 and steps.max() <= 7
+
+
+@pytest.mark.parametrize("setting", ["sender-fixed", "retrieve"])
+def test_fixed_sender_stays_bit_identical(toy_dataset, setting):
+    tr = Trial(_cfg(toy_dataset, setting=setting))
+    before = {k: v.clone() for k, v in tr.agents.sender.state_dict().items()}
+    rec_before = {k: v.clone() for k, v in tr.agents.receiver.state_dict().items()}
+    for _ in range(3):
+        tr.train_step()
+    after = tr.agents.sender.state_dict()
+    assert all(torch.equal(before[k], after[k]) for k in before)
+    # the receiver did learn
+    assert any(not torch.equal(rec_before[k], v) for k, v in tr.agents.receiver.state_dict().items())
+
+
+def test_complete_updates_the_sender(toy_dataset):
+    tr = Trial(_cfg(toy_dataset, setting="complete", warmup=0))
+    before = {k: v.clone() for k, v in tr.agents.sender.state_dict().items()}
+    tr.train_step()
+    assert any(not torch.equal(before[k], v) for k, v in tr.agents.sender.state_dict().items())
+
+
+@pytest.mark.parametrize("setting", ["complete", "cumulative"])
+def test_resume_from_checkpoint_is_bit_identical(toy_dataset, setting):
+    cfg = _cfg(toy_dataset, setting=setting, iterations=6, flush_every=3)
+    straight = MemorySink()
+    run_trial(cfg, straight)
+    resumed = MemorySink()
+    run_trial(cfg, resumed, state=straight.states[3])
+    assert resumed.started == 3
+    drop = ("iter_time_s",)
+    a = [{k: v for k, v in r.items() if k not in drop} for r in straight.rows[3:]]
+    b = [{k: v for k, v in r.items() if k not in drop} for r in resumed.rows]
+    assert [r["iteration"] for r in b] == [4, 5, 6]
+    for x, y in zip(a, b):
+        for k in x:
+            assert x[k] == y[k] or (isinstance(x[k], float) and math.isnan(x[k]) and math.isnan(y[k])), k
+    assert [r["acc"] for r in straight.eval_rows if r["iteration"] == 6] == [
+        r["acc"] for r in resumed.eval_rows if r["iteration"] == 6]
+
+
+def test_run_trial_writes_rows_evals_and_canvases(toy_dataset):
+    cfg = _cfg(toy_dataset, setting="complete", iterations=6)
+    sink = MemorySink()
+    last = run_trial(cfg, sink)
+    assert [r["iteration"] for r in sink.rows] == [1, 2, 3, 4, 5, 6]
+    assert sorted(sink.sketches) == [0, 3, 6]  # at the start, every test_every, at the end
+    seen = sink.sketches[6]
+    assert seen["canvases"].shape == (15, 32, 32) and seen["canvases"].dtype.name == "uint8"
+    assert {r["split"] for r in sink.eval_rows} == {"seen", "unseen_instance", "unseen_class"}
+    assert not math.isnan(sink.rows[2]["val_acc"]) and math.isnan(sink.rows[0]["val_acc"])
+    assert last["iteration"] == 6
