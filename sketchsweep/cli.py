@@ -1,0 +1,239 @@
+"""The ``sketchsweep`` command: launch a sweep, run one trial, pretrain a sender, and the
+data / analyze / bench commands of their own modules. ``main(argv)`` runs in-process (tests).
+
+Heavy modules (torch, ray) are imported inside the commands so that ``--help`` is fast. A
+UserError prints ``error: <message>`` on one line and exits 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+import time
+from typing import Any
+
+from trainables.errors import UserError
+
+_OPTIONAL = [  # (command, module, function that registers its parser(s) on the subparsers)
+    ("data", "sketchsweep.datacmd", "add_parsers"),
+    ("analyze", "analysis.cli", "add_parser"),
+    ("bench", "sketchsweep.bench", "add_parser"),
+]
+
+
+def parse_sets(items: list[str] | None) -> dict[str, str]:
+    """``key=value`` strings as a dict (values stay strings: make_config coerces them)."""
+    out: dict[str, str] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise UserError(f"--set {item!r}: use key=value, e.g. --set batch_size=16")
+        if key in out:
+            raise UserError(f"--set {key} is given twice")
+        out[key] = value.strip()
+    return out
+
+
+def _merge(sets: dict[str, Any], **explicit: Any) -> dict[str, Any]:
+    for key, value in explicit.items():
+        if value is None:
+            continue
+        if key in sets:
+            raise UserError(f"--set {key}=... and --{key.replace('_', '-')} both given: use one")
+        sets[key] = value
+    return sets
+
+
+def _check_dataset(dataset: str) -> None:
+    from sketchsweep.grid import BUNDLED_DATASETS
+
+    if dataset not in BUNDLED_DATASETS and "://" not in dataset and not os.path.isdir(dataset):
+        raise UserError(f"dataset {dataset!r} does not exist: use emoji40 or a dataset folder")
+
+
+def cmd_launch(args: argparse.Namespace) -> int:
+    from sketchsweep.launch import launch
+
+    return launch(args.grid, address=args.address, storage=args.storage, dry_run=args.dry_run)
+
+
+def cmd_trial(args: argparse.Namespace) -> int:
+    from trainables.config import make_config
+
+    over = _merge(
+        parse_sets(args.set),
+        setting=args.setting,
+        seed=args.seed,
+        gamma=args.gamma,
+        iterations=args.iterations,
+        dataset=args.dataset,
+    )
+    if over.get("dataset"):
+        over["dataset"] = (
+            os.path.abspath(over["dataset"]) if os.path.isdir(over["dataset"]) else over["dataset"]
+        )
+    cfg = make_config(args.preset, **over)
+    _check_dataset(cfg.data.dataset)
+    return run_one(cfg, args.out)
+
+
+def run_one(cfg: Any, out: str) -> int:
+    """Run (or resume from ``out``'s newest checkpoint) one trial without Ray."""
+    import json
+
+    import torch
+
+    from sketchsweep.grid import diff, trial_name
+    from sketchsweep.storage import latest_checkpoint, resolve
+    from trainables.pretrain import pretrained_sender
+    from trainables.trainable import run_trial
+
+    name = trial_name(cfg)
+    fs, root = resolve(out)
+    try:
+        with fs.open_input_stream(f"{root}/configs/{name}.json") as f:
+            old = json.loads(f.read())
+    except FileNotFoundError:
+        old = None
+    if old is not None and old != cfg.to_flat():
+        changes = "; ".join(diff(old, cfg.to_flat()))
+        raise UserError(
+            f"{out} holds trial {name} with another config ({changes}): "
+            "use another --out or the same options"
+        )
+    torch.set_num_threads(cfg.threads)
+    state = latest_checkpoint(out, name)
+    sender = pretrained_sender(cfg, progress=True)
+    sink = _PrintingSink(out, name, cfg.optim.iterations)
+    print(
+        f"{name}: {'resuming' if state else 'starting'}, {cfg.optim.iterations} iterations "
+        f"into {out}",
+        flush=True,
+    )
+    try:
+        summary = run_trial(cfg, sink, state=state, sender_init=sender)
+    except RuntimeError as e:  # TrainingDiverged and friends: the results so far are kept
+        print(f"error: {name} failed: {' '.join(str(e).split())}", file=sys.stderr)
+        return 1
+    keys = [k for k in (summary or {}) if k in ("val_acc", "val_steps") or k.startswith("test_")]
+    shown = ", ".join(f"{k} {summary[k]:.3f}" for k in keys)
+    print(f"{name}: done{': ' + shown if shown else ''}", flush=True)
+    return 0
+
+
+def _PrintingSink(out: str, name: str, total: int) -> Any:
+    """A ParquetSink that prints a progress line at every checkpoint (every flush)."""
+    from sketchsweep.storage import ParquetSink
+
+    class PrintingSink(ParquetSink):
+        t0 = time.time()
+        it0: int | None = None
+
+        def start(self, iteration: int, config: dict) -> None:
+            super().start(iteration, config)
+            self.it0, self.t0 = iteration, time.time()
+
+        def checkpoint(self, state: bytes, iteration: int, last: dict) -> None:
+            super().checkpoint(state, iteration, last)
+            rate = (iteration - (self.it0 or 0)) / max(time.time() - self.t0, 1e-9)
+            vals = " ".join(
+                f"{k} {last[k]:.3f}"
+                for k in ("train_acc", "val_acc", "val_steps")
+                if isinstance(last.get(k), (int, float))
+            )
+            print(
+                f"{time.strftime('%H:%M:%S')} {name} {iteration}/{total} {vals} ({rate:.2f} it/s)",
+                flush=True,
+            )
+
+    return PrintingSink(out, name)
+
+
+def cmd_pretrain(args: argparse.Namespace) -> int:
+    from trainables.config import make_config
+
+    over = _merge(parse_sets(args.set), dataset=args.dataset, canvas_size=args.canvas)
+    cfg = make_config(args.preset, **over)
+    _check_dataset(cfg.data.dataset)
+    from trainables.pretrain import pretrained_sender
+
+    t0 = time.time()
+    data = pretrained_sender(cfg, progress=True)
+    msg = f"sender ready: {len(data) / 1e6:.1f} MB in {time.time() - t0:.0f} s"
+    if args.out:
+        tmp = f"{args.out}.tmp-{os.getpid()}"
+        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+        with open(tmp, "wb") as f:
+            f.write(data)
+        os.replace(tmp, args.out)
+        msg += f", written to {args.out}"
+    print(msg)
+    return 0
+
+
+def _unavailable(command: str, module: str) -> Any:
+    def run(args: argparse.Namespace) -> int:
+        print(f"error: the {command} command is not available ({module})", file=sys.stderr)
+        return 2
+
+    return run
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="sketchsweep", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    q = sub.add_parser("launch", help="run or resume a grid of trials on Ray Tune")
+    q.add_argument("grid", help="grid YAML file (see examples/)")
+    q.add_argument(
+        "--address",
+        help="Ray cluster to join: 'auto', HOST:PORT or ray://HOST:PORT "
+        "(default: a local Ray instance on this machine's cores)",
+    )
+    q.add_argument("--storage", help="results folder or s3:// / gs:// URI (overrides the grid's)")
+    q.add_argument("--dry-run", action="store_true", help="list the trials and exit")
+    q.set_defaults(func=cmd_launch)
+
+    q = sub.add_parser("trial", help="run one trial without Ray (resumes from DIR)")
+    q.add_argument("--setting", required=True, help="complete, max-step, sender-fixed, ...")
+    q.add_argument("--seed", type=int, required=True)
+    q.add_argument("--gamma", type=float, required=True)
+    q.add_argument("--preset", default="quick", help="config preset (default quick)")
+    q.add_argument("--iterations", type=int, help="training iterations (default: the preset's)")
+    q.add_argument("--dataset", help="emoji40 or a dataset folder (default emoji40)")
+    q.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config field")
+    q.add_argument("--out", required=True, metavar="DIR", help="experiment folder")
+    q.set_defaults(func=cmd_trial)
+
+    q = sub.add_parser("pretrain-sender", help="pretrain (or find in the cache) a sender")
+    q.add_argument("--dataset", help="emoji40 or a dataset folder (default emoji40)")
+    q.add_argument("--canvas", type=int, help="canvas size in pixels (default: the preset's)")
+    q.add_argument("--preset", default="quick", help="config preset (default quick)")
+    q.add_argument("--out", metavar="FILE", help="also copy the sender's state bytes here")
+    q.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config field")
+    q.set_defaults(func=cmd_pretrain)
+
+    for command, module, register in _OPTIONAL:
+        try:
+            getattr(importlib.import_module(module), register)(sub)
+        except Exception as e:  # missing (or broken) module: say so when the command is used
+            why = "is missing" if isinstance(e, (ImportError, AttributeError)) else f"failed: {e}"
+            q = sub.add_parser(command, help=f"(not available: {module} {why})")
+            q.set_defaults(func=_unavailable(command, f"{module} {why}"))
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        rc = args.func(args)
+    except UserError as e:
+        print(f"error: {' '.join(str(e).split())}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    return int(rc or 0)

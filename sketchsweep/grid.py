@@ -1,0 +1,265 @@
+"""A sweep's grid file: settings x seeds x gammas of one preset, checked whole before launch.
+
+```yaml
+name: quick            # experiment folder <storage>/<name>
+storage: results       # local folder (relative to the working directory) or s3://, gs:// URI
+settings: [complete, one-step]
+seeds: [0, 1]
+gammas: [0.85]         # default [0.85]
+preset: quick          # trainables.config.PRESETS
+dataset: emoji40       # bundled name or a folder
+overrides: {iterations: 3000}   # any flat TrialConfig field but setting, seed, gamma, dataset
+resources: {cpu: 1, gpu: 0}     # per trial; threads defaults to the cpu count
+max_failures: 1        # retries of a failed trial (from its last checkpoint)
+```
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+import yaml
+
+from trainables.config import SETTINGS, TrialConfig, coerce, field_names, make_config
+from trainables.errors import UserError
+
+BUNDLED_DATASETS = ("emoji40",)
+_AXES = ("setting", "seed", "gamma", "dataset")
+_DEFAULTS: dict[str, Any] = {
+    "storage": "results",
+    "gammas": [0.85],
+    "preset": "quick",
+    "dataset": "emoji40",
+    "overrides": {},
+    "resources": {"cpu": 1, "gpu": 0},
+    "max_failures": 1,
+}
+_REQUIRED = ("name", "settings", "seeds")
+ALLOWED = (*_REQUIRED, *_DEFAULTS)
+
+
+class GridError(UserError):
+    """A grid file that cannot be run; the message names the file, the key and the fix."""
+
+
+@dataclass(frozen=True)
+class Grid:
+    name: str
+    """Experiment name: the folder <storage>/<name>."""
+    storage: str
+    """Local folder or URI holding the experiment folder."""
+    settings: tuple[str, ...]
+    """Settings of SPEC section 4."""
+    seeds: tuple[int, ...]
+    """Trial seeds."""
+    gammas: tuple[float, ...]
+    """Discounts, each in (0, 1]."""
+    preset: str = "quick"
+    """Preset of trainables.config the overrides apply to."""
+    dataset: str = "emoji40"
+    """Bundled dataset name or a dataset folder."""
+    overrides: dict[str, Any] = field(default_factory=dict)
+    """Flat TrialConfig fields set in every trial, coerced to their types."""
+    resources: dict[str, float] = field(default_factory=lambda: {"cpu": 1.0, "gpu": 0.0})
+    """Per-trial Ray resources {cpu, gpu}."""
+    max_failures: int = 1
+    """Retries of a failed trial from its last checkpoint."""
+    path: str = field(default="", compare=False)
+    """The file this grid was read from (for messages)."""
+
+    @property
+    def dataset_path(self) -> str:
+        """The dataset as trials see it: a bundled name, else an absolute path."""
+        if self.dataset in BUNDLED_DATASETS or "://" in self.dataset:
+            return self.dataset
+        return os.path.abspath(os.path.expanduser(self.dataset))
+
+    def trials(self) -> list[TrialConfig]:
+        """One config per setting x seed x gamma, in that order."""
+        over = dict(self.overrides)
+        over.setdefault("threads", max(1, int(self.resources["cpu"])))
+        return [
+            make_config(
+                self.preset, **over, setting=s, seed=seed, gamma=g, dataset=self.dataset_path
+            )
+            for s in self.settings
+            for seed in self.seeds
+            for g in self.gammas
+        ]
+
+    def normalised(self) -> dict[str, Any]:
+        """What defines the experiment's trials, as JSON-able values (stored as grid.json)."""
+        return {
+            "name": self.name,
+            "settings": list(self.settings),
+            "seeds": list(self.seeds),
+            "gammas": list(self.gammas),
+            "preset": self.preset,
+            "dataset": self.dataset,
+            "overrides": dict(sorted(self.overrides.items())),
+            "resources": dict(sorted(self.resources.items())),
+            "max_failures": self.max_failures,
+        }
+
+
+def diff(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    """Human-readable differences of two normalised grids, e.g. 'seeds: [0, 1] -> [0, 1, 2]'."""
+    out = []
+    for key in sorted(set(old) | set(new)):
+        a, b = old.get(key), new.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += [f"{key}.{line}" for line in diff(a, b)]
+        elif a != b:
+            out.append(f"{key}: {_show(a)} -> {_show(b)}")
+    return out
+
+
+def _show(v: Any) -> str:
+    return "(unset)" if v is None else json.dumps(v)
+
+
+def load(path: str) -> Grid:
+    """The grid in ``path``, every trial's config built and checked; GridError otherwise."""
+    try:
+        with open(path) as f:
+            raw = yaml.safe_load(f)
+    except FileNotFoundError:
+        raise GridError(f"{path}: no such grid file") from None
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"{path}:{mark.line + 1}" if mark is not None else path
+        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+        raise GridError(f"{where}: YAML syntax error: {problem}") from None
+    return parse(raw, path)
+
+
+def parse(raw: Any, path: str = "<grid>") -> Grid:
+    """A Grid from the mapping of a grid file (``path`` names it in messages)."""
+
+    def bad(msg: str) -> GridError:
+        return GridError(f"{path}: {msg}")
+
+    if not isinstance(raw, dict):
+        raise bad("a grid file must be a mapping of keys (name, settings, seeds, ...)")
+    unknown = sorted(set(map(str, raw)) - set(ALLOWED))
+    if unknown:
+        raise bad(f"unknown key(s) {', '.join(unknown)}: allowed keys are {', '.join(ALLOWED)}")
+    missing = [k for k in _REQUIRED if k not in raw]
+    if missing:
+        raise bad(f"missing key(s) {', '.join(missing)}")
+    g = {**_DEFAULTS, **raw}
+
+    name = g["name"]
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", name):
+        raise bad(f"name {name!r} must be a word of letters, digits, '.', '_' or '-'")
+    for key in ("storage", "preset", "dataset"):
+        if not isinstance(g[key], str) or not g[key]:
+            raise bad(f"{key} must be a non-empty string, got {g[key]!r}")
+    settings = _list_of(g["settings"], "settings", path)
+    for s in settings:
+        if s not in SETTINGS:
+            raise bad(f"settings: unknown setting {s!r}: valid settings are {', '.join(SETTINGS)}")
+    seeds = _list_of(g["seeds"], "seeds", path)
+    for s in seeds:
+        if isinstance(s, bool) or not isinstance(s, int) or s < 0:
+            raise bad(f"seeds: {s!r} is not a non-negative integer")
+    gammas = _list_of(g["gammas"], "gammas", path)
+    for x in gammas:
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            raise bad(f"gammas: {x!r} is not a number")
+        if not 0 < x <= 1:
+            raise bad(f"gammas: {x!r} is outside (0, 1]")
+    overrides = _overrides(g["overrides"], path)
+    resources = _resources(g["resources"], path)
+    mf = g["max_failures"]
+    if isinstance(mf, bool) or not isinstance(mf, int) or mf < -1:
+        raise bad(f"max_failures must be an integer >= 0 (or -1: retry forever), got {mf!r}")
+
+    grid = Grid(
+        name=name,
+        storage=g["storage"],
+        settings=tuple(settings),
+        seeds=tuple(seeds),
+        gammas=tuple(float(x) for x in gammas),
+        preset=g["preset"],
+        dataset=g["dataset"],
+        overrides=overrides,
+        resources=resources,
+        max_failures=mf,
+        path=path,
+    )
+    try:
+        trials = grid.trials()
+    except UserError as e:
+        raise bad(str(e)) from None
+    names = [trial_name(c) for c in trials]
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        raise bad(f"gammas: trial names collide ({', '.join(dupes)}): use distinct gammas")
+    return grid
+
+
+def trial_name(cfg: TrialConfig) -> str:
+    """The trial's name (docs/layout.md); the same as trainables.trainable.trial_name."""
+    return f"{cfg.game.setting}_s{cfg.seed}_g{cfg.game.gamma:g}"
+
+
+def _list_of(v: Any, key: str, path: str) -> list[Any]:
+    if not isinstance(v, list) or not v:
+        raise GridError(f"{path}: {key} must be a non-empty list, got {v!r}")
+    seen = set()
+    for x in v:
+        if not isinstance(x, (str, int, float)):
+            raise GridError(f"{path}: {key}: {x!r} is not a single value")
+        if x in seen:
+            raise GridError(f"{path}: {key}: {x!r} is listed twice")
+        seen.add(x)
+    return v
+
+
+def _overrides(v: Any, path: str) -> dict[str, Any]:
+    if v is None:
+        return {}
+    if not isinstance(v, dict):
+        raise GridError(f"{path}: overrides must be a mapping of config fields, got {v!r}")
+    known = set(field_names())
+    out = {}
+    for k, x in v.items():
+        if k in _AXES:
+            axis = "dataset" if k == "dataset" else f"{k}s"
+            raise GridError(f"{path}: overrides: {k} is set by the grid key {axis!r}, not here")
+        if k not in known:
+            raise GridError(
+                f"{path}: overrides: unknown config field {k!r}: valid fields are "
+                f"{', '.join(sorted(known - set(_AXES)))}"
+            )
+        try:
+            out[k] = coerce(k, x)
+        except UserError as e:
+            raise GridError(f"{path}: overrides: {e}") from None
+    return out
+
+
+def _resources(v: Any, path: str) -> dict[str, float]:
+    if not isinstance(v, dict):
+        raise GridError(f"{path}: resources must be a mapping like {{cpu: 1, gpu: 0}}, got {v!r}")
+    unknown = sorted(set(map(str, v)) - {"cpu", "gpu"})
+    if unknown:
+        raise GridError(
+            f"{path}: resources: unknown key(s) {', '.join(unknown)}: allowed keys are cpu, gpu"
+        )
+    out = {"cpu": 1.0, "gpu": 0.0}
+    for k, x in v.items():
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            raise GridError(f"{path}: resources: {k} {x!r} is not a number")
+        if x < 0:
+            raise GridError(f"{path}: resources: {k} {x!r} is negative")
+        out[k] = float(x)
+    if out["cpu"] == 0 and out["gpu"] == 0:
+        raise GridError(f"{path}: resources: a trial needs some cpu or gpu")
+    return out

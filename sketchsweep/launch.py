@@ -1,0 +1,372 @@
+"""Run a grid's trials on Ray Tune, on this machine or a cluster, and resume it when relaunched.
+
+Everything that can be checked is checked before a trial starts: the grid (grid.py), storage
+writable, dataset present, grid unchanged since the first launch, each trial's resources on
+some node. Senders are pretrained once per distinct sender in the driver and handed to trials
+as bytes. Each trial writes its results through a ParquetSink and reports to Tune only at
+checkpoints. Relaunching restores the Tune experiment: finished trials are not rerun, unfinished
+and failed ones continue from their last checkpoint.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import shutil
+import sys
+import tempfile
+from collections.abc import Callable
+from typing import Any
+
+import pyarrow.fs as pafs
+
+from sketchsweep.grid import BUNDLED_DATASETS, Grid, GridError, diff, load, trial_name
+from sketchsweep.progress import first_line, flat_trial_name
+from sketchsweep.storage import ParquetSink, join, resolve, write_atomic
+from trainables.errors import UserError
+
+# Tune's own files stay small: no CSV/JSON/TensorBoard loggers (our Parquet has every row).
+TUNE_ENV = {
+    "TUNE_DISABLE_AUTO_CALLBACK_LOGGERS": "1",
+    "RAY_AIR_NEW_OUTPUT": "0",
+    # Tune snapshots its state at every num_to_keep checkpoints of a trial, by design here.
+    "TUNE_WARN_EXCESSIVE_EXPERIMENT_CHECKPOINT_SYNC_THRESHOLD_S": "0",
+}
+STATE_FILE = "state.pt"
+_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def launch(
+    grid_path: str,
+    address: str | None = None,
+    storage: str | None = None,
+    dry_run: bool = False,
+    *,
+    _run_trial: Callable | None = None,
+) -> int:
+    """Run (or resume) the grid in ``grid_path``; 0 if every trial finished, else 1.
+
+    ``_run_trial`` replaces trainables.trainable.run_trial (tests)."""
+    grid = load(grid_path)
+    trials = grid.trials()
+    if dry_run:
+        print_trials(grid, trials)
+        return 0
+    storage = storage or grid.storage
+    if "://" not in storage:
+        storage = os.path.abspath(os.path.expanduser(storage))
+    exp_dir = join(storage, grid.name)
+    check_storage(storage)
+    check_dataset(grid)
+    check_unchanged(exp_dir, grid)
+
+    import ray
+
+    tmp = tempfile.mkdtemp(prefix="sks-ray-")
+    saved_env = {k: os.environ.get(k) for k in [*TUNE_ENV, "RAY_TMPDIR", "PYTHONPATH"]}
+    try:
+        os.environ.update(TUNE_ENV, RAY_TMPDIR=tmp)
+        init_ray(address, tmp)
+        check_resources(grid.resources)
+        warn_local_storage(storage)
+        senders, sender_of = pretrain(trials)
+        record_grid(exp_dir, grid, grid_path)
+        results = run_tuner(grid, trials, storage, exp_dir, senders, sender_of, _run_trial)
+        return summarise(results)
+    finally:
+        ray.shutdown()
+        for k, v in saved_env.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def print_trials(grid: Grid, trials: list) -> None:
+    res = grid.resources
+    print(
+        f"{grid.name}: {len(trials)} trials, preset {grid.preset}, dataset {grid.dataset}, "
+        f"each {res['cpu']:g} cpu + {res['gpu']:g} gpu"
+    )
+    print(f"  {'trial':<28} {'setting':<13} {'seed':>4} {'gamma':>6} {'iterations':>10}")
+    for c in trials:
+        print(
+            f"  {trial_name(c):<28} {c.game.setting:<13} {c.seed:>4} {c.game.gamma:>6g} "
+            f"{c.optim.iterations:>10}"
+        )
+
+
+def check_storage(storage: str) -> None:
+    """Write and delete a probe file under ``storage``; a one-line UserError if that fails."""
+    try:
+        fs, root = resolve(storage)
+        probe = join(root, f".sketchsweep-probe-{os.getpid()}")
+        write_atomic(fs, probe, b"ok")
+        fs.delete_file(probe)
+    except Exception as e:
+        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise UserError(f"storage {storage} is not writable: {msg}") from None
+
+
+def check_dataset(grid: Grid) -> None:
+    path = grid.dataset_path
+    if path in BUNDLED_DATASETS or "://" in path:
+        return
+    if not os.path.isdir(path):
+        raise GridError(
+            f"{grid.path}: dataset {grid.dataset!r} does not exist ({path}): "
+            "use emoji40 or a dataset folder"
+        )
+
+
+def check_unchanged(exp_dir: str, grid: Grid) -> None:
+    """Refuse to run a grid that differs from the one this experiment was started with."""
+    fs, root = resolve(exp_dir)
+    try:
+        with fs.open_input_stream(join(root, "grid.json")) as f:
+            old = json.loads(f.read())
+    except FileNotFoundError:
+        return
+    changes = diff(old, grid.normalised())
+    if changes:
+        raise GridError(
+            f"{grid.path}: the experiment {exp_dir} was started with a different "
+            f"grid ({'; '.join(changes)}): restore its grid.yaml or use a new name"
+        )
+
+
+def record_grid(exp_dir: str, grid: Grid, grid_path: str) -> None:
+    """grid.yaml (as given) and grid.json (normalised), at the first launch only."""
+    fs, root = resolve(exp_dir)
+    if fs.get_file_info(join(root, "grid.json")).type != pafs.FileType.NotFound:
+        return
+    with open(grid_path, "rb") as f:
+        write_atomic(fs, join(root, "grid.yaml"), f.read())
+    data = json.dumps(grid.normalised(), indent=1).encode()
+    write_atomic(fs, join(root, "grid.json"), data)
+
+
+def init_ray(address: str | None, tmp: str) -> None:
+    import logging
+
+    import ray
+
+    quiet = {"logging_level": logging.WARNING, "include_dashboard": False}
+    if address is None:
+        paths = [_ROOT, *filter(None, [os.environ.get("PYTHONPATH")])]
+        os.environ["PYTHONPATH"] = os.pathsep.join(paths)  # workers import this project
+        ray.init(num_cpus=os.cpu_count(), _temp_dir=tmp, log_to_driver=False, **quiet)
+    else:
+        try:
+            ray.init(
+                address=address,
+                log_to_driver=address.startswith("ray://"),
+                logging_level=logging.WARNING,
+            )
+        except ConnectionError as e:
+            hint = ""
+            if not os.environ.get("RAY_AUTH_MODE"):
+                hint = " (a cluster with token authentication needs RAY_AUTH_MODE=token here)"
+            raise UserError(f"cannot connect to the Ray cluster at {address}: {e}{hint}") from None
+
+
+def check_resources(need: dict[str, float]) -> None:
+    """UserError unless some node (alive, or one the autoscaler may start) fits one trial."""
+    import ray
+
+    nodes = [n["Resources"] for n in ray.nodes() if n.get("Alive")]
+    try:
+        cfg = ray._private.state.state.get_cluster_config()
+        groups = [dict(g.resources) for g in cfg.node_group_configs if g.max_count] if cfg else []
+    except Exception:  # no autoscaler state on a local instance
+        groups = []
+    candidates = nodes + groups
+
+    def fits(r: dict) -> bool:
+        return r.get("CPU", 0) >= need["cpu"] and r.get("GPU", 0) >= need["gpu"]
+
+    if any(fits(r) for r in candidates):
+        return
+    for key, unit in (("gpu", "GPU"), ("cpu", "CPU")):
+        best = max((r.get(unit, 0) for r in candidates), default=0)
+        if need[key] > best:
+            raise UserError(
+                f"no node has {need[key]:g} {unit}s; the cluster's largest node has "
+                f"{best:g}: lower resources.{key} in the grid"
+            )
+    raise UserError(
+        f"no node has both {need['cpu']:g} CPUs and {need['gpu']:g} GPUs: "
+        "lower the grid's resources"
+    )
+
+
+def warn_local_storage(storage: str) -> None:
+    import ray
+
+    if "://" not in storage and len([n for n in ray.nodes() if n.get("Alive")]) > 1:
+        print(
+            f"warning: storage {storage} is a local path on a multi-node cluster: every node "
+            "must see it (NFS), else use s3:// or gs://",
+            file=sys.stderr,
+        )
+
+
+def pretrain(trials: list) -> tuple[dict[str, bytes], dict[str, str]]:
+    """Pretrained sender bytes by content hash, and each trial's hash: one lookup (pretraining
+    on a cache miss) per distinct sender, in the driver, before any trial starts."""
+    from trainables import pretrain as pt
+
+    fields = getattr(pt, "KEY_FIELDS", None)
+    senders: dict[str, bytes] = {}
+    sender_of: dict[str, str] = {}
+    by_key: dict[Any, str] = {}
+    for cfg in trials:
+        flat = cfg.to_flat()
+        # The cache key is the dataset's content and these fields; without them, every trial.
+        key = (cfg.data, tuple(flat[k] for k in fields)) if fields else trial_name(cfg)
+        if key not in by_key:
+            data = pt.pretrained_sender(cfg, progress=True)
+            by_key[key] = hashlib.sha256(data).hexdigest()
+            senders.setdefault(by_key[key], data)
+        sender_of[trial_name(cfg)] = by_key[key]
+    return senders, sender_of
+
+
+class TuneSink(ParquetSink):
+    """ParquetSink whose checkpoints go to Tune (state.pt in a checkpoint directory)."""
+
+    reported: dict[str, Any] = {}
+
+    def checkpoint(self, state: bytes, iteration: int, last: dict[str, Any]) -> None:
+        from ray import tune
+
+        metrics = {k: v for k, v in last.items() if isinstance(v, (int, float, str, bool))}
+        metrics["iteration"] = iteration
+        self.reported = metrics
+        with tempfile.TemporaryDirectory(prefix="sks-ckpt-") as d:
+            with open(os.path.join(d, STATE_FILE), "wb") as f:
+                f.write(state)
+            tune.report(metrics, checkpoint=tune.Checkpoint.from_directory(d))
+
+
+def train_trial(
+    config: dict, exp_dir: str, senders: dict, sender_of: dict, run_trial: Callable | None = None
+) -> None:
+    """The Tune function trainable: one trial, resumed from Tune's checkpoint if any."""
+    import torch
+    from ray import tune
+
+    from trainables.config import from_flat
+
+    if run_trial is None:
+        from trainables.trainable import run_trial
+    cfg = from_flat(config["trial"])
+    torch.set_num_threads(cfg.threads)
+    name = trial_name(cfg)
+    state = None
+    ckpt = tune.get_checkpoint()
+    if ckpt is not None:
+        with ckpt.as_directory() as d, open(os.path.join(d, STATE_FILE), "rb") as f:
+            state = f.read()
+    sink = TuneSink(exp_dir, name)
+    summary = run_trial(cfg, sink, state=state, sender_init=senders[sender_of[name]])
+    final = {k: v for k, v in (summary or {}).items() if isinstance(v, (int, float, str, bool))}
+    tune.report({**sink.reported, **final})
+
+
+def _dirname(trial: Any) -> str:
+    return flat_trial_name(trial.config["trial"])
+
+
+def run_tuner(
+    grid: Grid,
+    trials: list,
+    storage: str,
+    exp_dir: str,
+    senders: dict,
+    sender_of: dict,
+    run_trial: Callable | None,
+) -> Any:
+    from sketchsweep.progress import QuietTune
+
+    quiet = QuietTune()
+    loggers = [logging.getLogger(name) for name in QuietTune.LOGGERS]
+    for lg in loggers:
+        lg.addFilter(quiet)
+    try:
+        return _fit(grid, trials, storage, exp_dir, senders, sender_of, run_trial)
+    finally:
+        for lg in loggers:
+            lg.removeFilter(quiet)
+
+
+def _fit(
+    grid: Grid,
+    trials: list,
+    storage: str,
+    exp_dir: str,
+    senders: dict,
+    sender_of: dict,
+    run_trial: Callable | None,
+) -> Any:
+    from ray import tune
+
+    from sketchsweep.progress import Progress
+
+    fn = tune.with_parameters(
+        train_trial, exp_dir=exp_dir, senders=senders, sender_of=sender_of, run_trial=run_trial
+    )
+    trainable = tune.with_resources(fn, dict(grid.resources))
+    if tune.Tuner.can_restore(exp_dir):
+        print(f"resuming {exp_dir}: finished trials are kept, the others continue", flush=True)
+        tuner = tune.Tuner.restore(exp_dir, trainable, resume_unfinished=True, resume_errored=True)
+    else:
+        run_config = tune.RunConfig(
+            name=grid.name,
+            storage_path=storage,
+            failure_config=tune.FailureConfig(max_failures=grid.max_failures),
+            checkpoint_config=tune.CheckpointConfig(num_to_keep=2),
+            callbacks=[Progress()],
+            verbose=0,
+        )
+        tuner = tune.Tuner(
+            trainable,
+            param_space={"trial": tune.grid_search([c.to_flat() for c in trials])},
+            tune_config=tune.TuneConfig(
+                trial_dirname_creator=_dirname, trial_name_creator=_dirname
+            ),
+            run_config=run_config,
+        )
+    print(f"running {len(trials)} trials of {grid.name} into {exp_dir}", flush=True)
+    return tuner.fit()
+
+
+def summarise(results: Any) -> int:
+    """Print each trial's outcome; 0 if all finished."""
+    rows = []
+    # Tune's trial status is the truth (a restored trial's last result may lack done=True).
+    trials = getattr(getattr(results, "_experiment_analysis", None), "trials", None)
+    statuses = [t.status for t in trials] if trials is not None else [None] * len(results)
+    for r, tune_status in zip(results, statuses):
+        name = flat_trial_name(r.config["trial"])
+        m = r.metrics or {}
+        if r.error is not None or tune_status == "ERROR":
+            status = "FAILED"
+        elif tune_status == "TERMINATED" or (tune_status is None and m.get("done")):
+            status = "DONE"
+        else:
+            status = "UNFINISHED"
+        rows.append((name, status, m, r.error))
+    ok = sum(s == "DONE" for _, s, _, _ in rows)
+    print(f"summary: {ok}/{len(rows)} trials finished", flush=True)
+    for name, status, m, err in sorted(rows):
+        val = m.get("val_acc")
+        val_s = f"{val:.3f}" if isinstance(val, (int, float)) else "-"
+        line = f"  {name:<28} {status:<10} iter {m.get('iteration', '-')!s:>7} val_acc {val_s}"
+        if err is not None:
+            line += f"  error: {first_line(err)}"
+        print(line, flush=True)
+    return 0 if ok == len(rows) else 1

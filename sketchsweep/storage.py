@@ -1,0 +1,301 @@
+"""Where a trial's results go: Parquet parts, npz sketches and checkpoints (docs/layout.md).
+
+One code path for a local folder and a URI (``s3://``, ``gs://``): every file goes through a
+``pyarrow.fs`` filesystem. Every file is written whole under a temporary name and then moved into
+place, so a reader (or a resumed writer) sees a finished file or none. What a crash can still
+leave (a truncated file on a filesystem without atomic rename, a damaged checkpoint) is detected
+on reading and skipped with a warning.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+import os
+import re
+import uuid
+import warnings
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.fs as pafs
+import pyarrow.parquet as pq
+
+KEYS = [
+    ("trial", pa.string()),
+    ("setting", pa.string()),
+    ("seed", pa.int64()),
+    ("gamma", pa.float64()),
+    ("iteration", pa.int64()),
+]
+METRIC_VALUES = [
+    "train_acc",
+    "train_steps",
+    "val_acc",
+    "val_steps",
+    "val_acc_1",
+    "val_acc_3",
+    "val_acc_5",
+    "val_acc_7",
+    "actor_loss",
+    "value_loss",
+    "lr_sender",
+    "lr_receiver",
+    "iter_time_s",
+]
+METRICS_SCHEMA = pa.schema(KEYS + [(n, pa.float64()) for n in METRIC_VALUES])
+EVALS_SCHEMA = pa.schema(
+    KEYS
+    + [
+        ("split", pa.string()),
+        ("acc", pa.float64()),
+        ("steps", pa.float64()),
+        ("games", pa.int64()),
+    ]
+)
+KEEP_CHECKPOINTS = 2
+
+_PART = re.compile(r"^(?P<trial>.+)__(?P<first>\d+)-(?P<last>\d+)\.parquet$")
+_EVAL = re.compile(r"^(?P<trial>.+)__(?P<it>\d+)\.parquet$")
+_SKETCH = re.compile(r"^iter_(?P<it>\d+)\.npz$")
+_CKPT = re.compile(r"^state_(?P<it>\d+)_(?P<sha>[0-9a-f]{16})\.pt$")
+
+
+class StorageWarning(UserWarning):
+    """A file of results that cannot be read and is skipped."""
+
+
+def resolve(uri: str) -> tuple[pafs.FileSystem, str]:
+    """The filesystem and path of a local folder or a ``scheme://`` URI."""
+    if "://" in uri:
+        return pafs.FileSystem.from_uri(uri)
+    return pafs.LocalFileSystem(), os.path.abspath(os.path.expanduser(uri))
+
+
+def join(base: str, *parts: str) -> str:
+    """``base/part/...`` for a local path or a URI (never os.sep on a URI)."""
+    return "/".join([base.rstrip("/"), *parts])
+
+
+def write_atomic(fs: pafs.FileSystem, path: str, data: bytes) -> None:
+    """Write ``data`` to ``path`` whole or not at all: a temporary name, then a move."""
+    parent, name = path.rsplit("/", 1)
+    fs.create_dir(parent, recursive=True)
+    tmp = f"{parent}/.{name}.tmp-{uuid.uuid4().hex[:8]}"
+    with fs.open_output_stream(tmp) as out:
+        out.write(data)
+    fs.move(tmp, path)
+
+
+def _list(fs: pafs.FileSystem, folder: str) -> list[str]:
+    """Base names of the files in ``folder`` ([] if it does not exist)."""
+    infos = fs.get_file_info(pafs.FileSelector(folder, allow_not_found=True))
+    return sorted(i.base_name for i in infos if i.type == pafs.FileType.File)
+
+
+def _delete(fs: pafs.FileSystem, path: str) -> None:
+    try:
+        fs.delete_file(path)
+    except FileNotFoundError:
+        pass
+
+
+def _sha(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()[:16]
+
+
+def _table(rows: list[dict[str, Any]], schema: pa.Schema, keys: dict[str, Any]) -> pa.Table:
+    """Rows as a table of exactly ``schema``: missing floats are NaN, ``keys`` fill key columns."""
+    cols = {}
+    for f in schema:
+        vals = [r.get(f.name, keys.get(f.name)) for r in rows]
+        if pa.types.is_floating(f.type):
+            vals = [math.nan if v is None else float(v) for v in vals]
+        elif pa.types.is_integer(f.type):
+            vals = [int(v) for v in vals]
+        else:
+            vals = [str(v) for v in vals]
+        cols[f.name] = pa.array(vals, type=f.type)
+    return pa.Table.from_pydict(cols, schema=schema)
+
+
+def _parquet_bytes(table: pa.Table) -> bytes:
+    buf = pa.BufferOutputStream()
+    pq.write_table(table, buf)
+    return buf.getvalue().to_pybytes()
+
+
+def _read_table(fs: pafs.FileSystem, path: str) -> pa.Table | None:
+    """The table at ``path``, or None (with a warning) if it cannot be read."""
+    try:
+        with fs.open_input_file(path) as f:
+            return pq.read_table(f)
+    except FileNotFoundError:
+        return None
+    except Exception as e:  # truncated or damaged part
+        warnings.warn(f"skipping unreadable part {path}: {e}", StorageWarning, stacklevel=3)
+        return None
+
+
+class ParquetSink:
+    """The trainable's Sink writing one trial's results under ``exp_dir`` (docs/layout.md)."""
+
+    def __init__(self, exp_dir: str, trial: str) -> None:
+        self.exp_dir = exp_dir
+        self.trial = trial
+        self.fs, self.root = resolve(exp_dir)
+        self.keys: dict[str, Any] = {"trial": trial}
+        self._warned: set[str] = set()
+
+    def _path(self, *parts: str) -> str:
+        return join(self.root, *parts)
+
+    def start(self, iteration: int, config: dict[str, Any]) -> None:
+        """Drop this trial's results after ``iteration`` (a crash after the last checkpoint) and
+        write its config, so every (trial, iteration) row stays unique after a resume."""
+        self.keys = {
+            "trial": self.trial,
+            "setting": config.get("setting"),
+            "seed": config.get("seed"),
+            "gamma": config.get("gamma"),
+        }
+        self._truncate_metrics(iteration)
+        for name in _list(self.fs, self._path("evals")):
+            m = _EVAL.match(name)
+            if m and m["trial"] == self.trial and int(m["it"]) > iteration:
+                _delete(self.fs, self._path("evals", name))
+        for name in _list(self.fs, self._path("sketches", self.trial)):
+            m = _SKETCH.match(name)
+            if m and int(m["it"]) > iteration:
+                _delete(self.fs, self._path("sketches", self.trial, name))
+        self._clean_temporaries()
+        data = json.dumps(config, indent=1, sort_keys=True).encode()
+        write_atomic(self.fs, self._path("configs", f"{self.trial}.json"), data)
+
+    def _truncate_metrics(self, iteration: int) -> None:
+        for name in _list(self.fs, self._path("metrics")):
+            m = _PART.match(name)
+            if not m or m["trial"] != self.trial or int(m["last"]) <= iteration:
+                continue
+            path = self._path("metrics", name)
+            first = int(m["first"])
+            table = _read_table(self.fs, path) if first <= iteration else None
+            if table is not None:  # a part straddling the resume point: keep its head
+                mask = pc.less_equal(table["iteration"], iteration)
+                self._write_metrics(table.filter(mask))
+            _delete(self.fs, path)
+
+    def _clean_temporaries(self) -> None:
+        prefix = f".{self.trial}__"
+        for folder in ("metrics", "evals", "configs"):
+            for name in _list(self.fs, self._path(folder)):
+                if name.startswith(prefix) or name.startswith(f".{self.trial}.json.tmp-"):
+                    _delete(self.fs, self._path(folder, name))
+        for folder in (("sketches", self.trial), ("checkpoints", self.trial)):
+            for name in _list(self.fs, self._path(*folder)):
+                if name.startswith(".") and ".tmp-" in name:
+                    _delete(self.fs, self._path(*folder, name))
+
+    def _check_columns(self, rows: list[dict[str, Any]], schema: pa.Schema) -> None:
+        extra = sorted({k for r in rows for k in r} - set(schema.names) - self._warned)
+        if extra:
+            self._warned.update(extra)
+            warnings.warn(
+                f"{self.trial}: columns not in docs/layout.md dropped: {', '.join(extra)}",
+                StorageWarning,
+                stacklevel=3,
+            )
+
+    def _write_metrics(self, table: pa.Table) -> None:
+        if table.num_rows == 0:
+            return
+        its = table["iteration"].to_pylist()
+        name = f"{self.trial}__{min(its):07d}-{max(its):07d}.parquet"
+        write_atomic(self.fs, self._path("metrics", name), _parquet_bytes(table))
+
+    def metrics(self, rows: list[dict[str, Any]]) -> None:
+        """One part ``metrics/<trial>__<first>-<last>.parquet`` for these consecutive iterations."""
+        if rows:
+            self._check_columns(rows, METRICS_SCHEMA)
+            self._write_metrics(_table(rows, METRICS_SCHEMA, self.keys))
+
+    def evals(self, rows: list[dict[str, Any]]) -> None:
+        """One part ``evals/<trial>__<iteration>.parquet`` per evaluation point in ``rows``."""
+        self._check_columns(rows, EVALS_SCHEMA)
+        for it in sorted({int(r["iteration"]) for r in rows}):
+            part = [r for r in rows if int(r["iteration"]) == it]
+            data = _parquet_bytes(_table(part, EVALS_SCHEMA, self.keys))
+            write_atomic(self.fs, self._path("evals", f"{self.trial}__{it:07d}.parquet"), data)
+
+    def canvases(self, iteration: int, arrays: dict[str, np.ndarray]) -> None:
+        """``sketches/<trial>/iter_<iteration>.npz`` (compressed)."""
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)
+        path = self._path("sketches", self.trial, f"iter_{iteration}.npz")
+        write_atomic(self.fs, path, buf.getvalue())
+
+    def checkpoint(self, state: bytes, iteration: int, last: dict[str, Any]) -> None:
+        """``checkpoints/<trial>/state_<iteration>_<sha256[:16]>.pt``; the newest two are kept."""
+        folder = self._path("checkpoints", self.trial)
+        new = f"state_{iteration:07d}_{_sha(state)}.pt"
+        write_atomic(self.fs, f"{folder}/{new}", state)
+        found = [(int(m["it"]), n) for n in _list(self.fs, folder) if (m := _CKPT.match(n))]
+        # Anything at or after this iteration is from an abandoned future (or a damaged twin).
+        stale = [n for it, n in found if it >= iteration and n != new]
+        older = sorted((it, n) for it, n in found if it < iteration)
+        stale += [n for _, n in older[: max(0, len(older) - (KEEP_CHECKPOINTS - 1))]]
+        for name in stale:
+            _delete(self.fs, f"{folder}/{name}")
+
+
+def latest_checkpoint(exp_dir: str, trial: str) -> bytes | None:
+    """The state bytes of ``trial``'s newest intact checkpoint under ``exp_dir``, or None.
+
+    A checkpoint whose content does not match the sha256 in its name (truncated, damaged) is
+    skipped with a warning and the one before it is used."""
+    fs, root = resolve(exp_dir)
+    folder = join(root, "checkpoints", trial)
+    found = [(int(m["it"]), n, m["sha"]) for n in _list(fs, folder) if (m := _CKPT.match(n))]
+    for _, name, sha in sorted(found, reverse=True):
+        try:
+            with fs.open_input_stream(f"{folder}/{name}") as f:
+                data = f.read()
+        except OSError as e:
+            warnings.warn(
+                f"skipping unreadable checkpoint {folder}/{name}: {e}", StorageWarning, stacklevel=2
+            )
+            continue
+        if _sha(data) == sha:
+            return data
+        warnings.warn(
+            f"skipping damaged checkpoint {folder}/{name} (checksum mismatch)",
+            StorageWarning,
+            stacklevel=2,
+        )
+    return None
+
+
+def read_parts(exp_dir: str, kind: str = "metrics", trial: str | None = None) -> pa.Table:
+    """All readable ``kind`` ('metrics' or 'evals') parts under ``exp_dir`` as one table;
+    unreadable parts are skipped with a warning."""
+    schema = METRICS_SCHEMA if kind == "metrics" else EVALS_SCHEMA
+    fs, root = resolve(exp_dir)
+    tables = []
+    for name in _list(fs, join(root, kind)):
+        m = (_PART if kind == "metrics" else _EVAL).match(name)
+        if not m or (trial is not None and m["trial"] != trial):
+            continue
+        table = _read_table(fs, join(root, kind, name))
+        if table is not None:
+            tables.append(table.select(schema.names).cast(schema))
+    return pa.concat_tables(tables) if tables else schema.empty_table()
+
+
+def part_names(exp_dir: str, kind: str = "metrics") -> list[str]:
+    """Base names of the finished part files of ``kind`` under ``exp_dir``."""
+    fs, root = resolve(exp_dir)
+    return [n for n in _list(fs, join(root, kind)) if not n.startswith(".")]

@@ -1,0 +1,85 @@
+"""A stand-in for trainables.trainable.run_trial: the Sink contract, no science, fast.
+
+It writes one metrics row per iteration, an eval row set and a canvas file every ``test_every``
+iterations, and a checkpoint (its iteration as JSON) at every flush; with ``$FAKE_FAIL_DIR``
+set it fails once at iteration ``$FAKE_FAIL_AT`` (a marker file remembers that it did), only
+the trials of seed ``$FAKE_FAIL_SEED`` if that is set.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+
+import numpy as np
+
+# A trial of a few seconds on a 32 px canvas: 3 + 3 classes of 4 images, tiny budgets.
+TINY = {
+    "canvas_size": 32,
+    "backbone": "efficientnet_lite0",
+    "sender_width": 4,
+    "curve_samples": 4,
+    "pretrain_iterations": 2,
+    "pretrain_batch": 4,
+    "iterations": 6,
+    "batch_size": 4,
+    "warmup": 2,
+    "val_every": 2,
+    "val_batches": 1,
+    "test_every": 3,
+    "flush_every": 2,
+    "max_steps": 3,
+    "train_classes": 3,
+    "unseen_classes": 3,
+    "seen_per_class": 2,
+    "unseen_per_class": 2,
+    "unseen_class_per_class": 2,
+}
+
+
+def run_trial(cfg, sink, state=None, sender_init=None, dataset=None):
+    it = json.loads(state)["iteration"] if state else 0
+    flat = cfg.to_flat()
+    ident = {"setting": cfg.game.setting, "seed": cfg.seed, "gamma": cfg.game.gamma}
+    sink.start(it, flat)
+    fail_dir, fail_at = os.environ.get("FAKE_FAIL_DIR"), int(os.environ.get("FAKE_FAIL_AT", 0))
+    if os.environ.get("FAKE_FAIL_SEED", str(cfg.seed)) != str(cfg.seed):
+        fail_dir = None
+    marker = os.path.join(fail_dir, f"{cfg.game.setting}_{cfg.seed}") if fail_dir else None
+    buf, last = [], {}
+    try:
+        while it < cfg.optim.iterations:
+            time.sleep(float(os.environ.get("FAKE_SLEEP", 0.05)))
+            it += 1
+            row = {
+                **ident,
+                "iteration": it,
+                "train_acc": 0.5,
+                "iter_time_s": 0.05,
+                "val_acc": 0.4 if it % cfg.val_every == 0 else math.nan,
+            }
+            buf.append(row)
+            if marker and it == fail_at and not os.path.exists(marker):
+                open(marker, "w").close()  # row `it` is buffered: the failure path flushes it
+                raise RuntimeError(f"injected failure at iteration {it}")
+            last.update({k: v for k, v in row.items() if isinstance(v, float) and v == v})
+            if it % cfg.test_every == 0 or it == cfg.optim.iterations:
+                sink.evals(
+                    [
+                        {**ident, "iteration": it, "split": s, "acc": 0.5, "steps": 2.0, "games": 3}
+                        for s in ("seen", "unseen_instance", "unseen_class")
+                    ]
+                )
+                sink.canvases(it, {"canvases": np.zeros((3, 8, 8), np.uint8)})
+            if it % cfg.flush_every == 0 or it == cfg.optim.iterations:
+                sink.metrics(buf)
+                buf = []
+                sink.checkpoint(
+                    json.dumps({"iteration": it}).encode(), it, {"iteration": it, **last}
+                )
+    finally:
+        if buf:
+            sink.metrics(buf)
+    return {"iteration": it, **last}

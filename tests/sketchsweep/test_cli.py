@@ -1,0 +1,131 @@
+"""The command line: help, argument errors, and the Ray-free ``trial`` command end to end."""
+
+from __future__ import annotations
+
+import io
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from sketchsweep_fakes import TINY
+
+from sketchsweep.cli import main, parse_sets
+from sketchsweep.storage import read_parts
+from trainables.errors import UserError
+
+ROOT = Path(__file__).parents[2]
+
+
+def test_help_lists_every_command_and_is_fast():
+    out = subprocess.run(
+        [sys.executable, "-X", "importtime", "-m", "sketchsweep", "--help"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    for cmd in ("launch", "trial", "pretrain-sender", "data", "analyze", "bench"):
+        assert f"    {cmd}" in out.stdout
+    imported = out.stderr
+    assert " ray" not in imported and " torch" not in imported  # heavy imports stay lazy
+
+
+def test_parse_sets():
+    assert parse_sets(["a=1", "b = x=y"]) == {"a": "1", "b": "x=y"}
+    with pytest.raises(UserError, match="use key=value"):
+        parse_sets(["batch_size"])
+    with pytest.raises(UserError, match="given twice"):
+        parse_sets(["a=1", "a=2"])
+
+
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["--setting", "compleat"], "unknown setting 'compleat'"),
+        (["--set", "batchsize=3"], "unknown config field(s) batchsize"),
+        (["--set", "batch_size=lots"], "batch_size: 'lots' is not an integer"),
+        (["--set", "seed=3"], "--set seed=... and --seed both given"),
+        (["--gamma", "1.5"], "gamma 1.5 is outside (0, 1]"),
+        (["--iterations", "0"], "iterations must be a positive integer"),
+        (["--dataset", "/no/such/folder"], "dataset '/no/such/folder' does not exist"),
+    ],
+)
+def test_trial_argument_errors(tmp_path, capsys, argv, message):
+    base = {"--setting": "complete", "--seed": "0", "--gamma": "0.85"}
+    args = ["trial", "--out", str(tmp_path / "out")]
+    for k, v in base.items():
+        if k not in argv:
+            args += [k, v]
+    assert main(args + argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1 and message in err, err
+    assert not (tmp_path / "out").exists()
+
+
+def tiny_args(dataset: Path, **over) -> list[str]:
+    sets = {**TINY, **over}
+    out = ["--dataset", str(dataset)]
+    for k, v in sets.items():
+        out += ["--set", f"{k}={v}"]
+    return out
+
+
+def test_pretrain_sender_writes_loadable_bytes(tmp_path, toy_dataset, capsys):
+    out = tmp_path / "sender.pt"
+    assert main(["pretrain-sender", "--out", str(out), *tiny_args(toy_dataset)]) == 0
+    state = torch.load(io.BytesIO(out.read_bytes()), weights_only=True)
+    assert state and all(isinstance(v, torch.Tensor) for v in state.values())
+    assert "written to" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_trial_runs_resumes_and_refuses_another_config(tmp_path, toy_dataset, capsys):
+    out = tmp_path / "exp"
+    argv = [
+        "trial",
+        "--setting",
+        "one-step",
+        "--seed",
+        "1",
+        "--gamma",
+        "0.9",
+        "--out",
+        str(out),
+        *tiny_args(toy_dataset),
+    ]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "one-step_s1_g0.9 2/6" in printed and "one-step_s1_g0.9 6/6" in printed
+    m = read_parts(str(out)).to_pandas()
+    assert m["iteration"].tolist() == [1, 2, 3, 4, 5, 6]
+    assert m["val_acc"].notna().tolist() == [False, True, False, True, False, True]
+    ev = read_parts(str(out), "evals").to_pandas()
+    assert sorted(set(ev["iteration"])) == [0, 3, 6] and len(ev) == 9
+    assert sorted(os.listdir(out / "sketches" / "one-step_s1_g0.9")) == [
+        "iter_0.npz",
+        "iter_3.npz",
+        "iter_6.npz",
+    ]
+
+    # Finished: a rerun resumes at 6 and writes no part.
+    parts = sorted(os.listdir(out / "metrics"))
+    assert main(argv) == 0
+    assert "resuming" in capsys.readouterr().out
+    assert sorted(os.listdir(out / "metrics")) == parts
+
+    # The newest checkpoint damaged: resume from iteration 4, redo 5..6, rows stay unique.
+    ckpts = sorted((out / "checkpoints" / "one-step_s1_g0.9").iterdir())
+    ckpts[-1].write_bytes(ckpts[-1].read_bytes()[:100])
+    with pytest.warns(UserWarning, match="damaged checkpoint"):
+        assert main(argv) == 0
+    assert "one-step_s1_g0.9 6/6" in capsys.readouterr().out
+    m = read_parts(str(out)).to_pandas()
+    assert m["iteration"].tolist() == [1, 2, 3, 4, 5, 6]
+
+    bad = [*argv, "--set", "lr=0.1"]
+    assert main(bad) == 2
+    err = capsys.readouterr().err
+    assert "with another config (lr: 0.0003 -> 0.1)" in err, err

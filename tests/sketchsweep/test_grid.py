@@ -1,0 +1,150 @@
+"""Grid files: what a valid one becomes, and the one-line error of every bad input."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from sketchsweep.cli import main
+from sketchsweep.grid import ALLOWED, diff, load, parse
+from trainables.config import SETTINGS
+
+
+def test_valid_grid_becomes_trials(write_grid, tmp_path):
+    path = write_grid(
+        settings=["complete", "one-step"],
+        seeds=[0, 1],
+        gammas=[0.85, 0.95],
+        resources={"cpu": 2, "gpu": 0.5},
+    )
+    grid = load(str(path))
+    trials = grid.trials()
+    assert len(trials) == 2 * 2 * 2
+    names = [f"{c.game.setting}_s{c.seed}_g{c.game.gamma:g}" for c in trials]
+    assert names[:3] == ["complete_s0_g0.85", "complete_s0_g0.95", "complete_s1_g0.85"]
+    assert {c.optim.iterations for c in trials} == {6}
+    assert {c.threads for c in trials} == {2}  # threads follow resources.cpu
+    assert grid.resources == {"cpu": 2.0, "gpu": 0.5}
+    assert grid.max_failures == 1
+
+
+def test_defaults_and_dataset_path(tmp_path, toy_dataset, monkeypatch):
+    monkeypatch.chdir(toy_dataset.parent)
+    grid = parse(
+        {"name": "n", "settings": ["retrieve"], "seeds": [3], "dataset": toy_dataset.name}, "x.yaml"
+    )
+    (cfg,) = grid.trials()
+    assert (grid.storage, grid.preset, grid.gammas) == ("results", "quick", (0.85,))
+    assert cfg.data.dataset == str(toy_dataset)  # relative to the working directory, made absolute
+    assert grid.normalised()["dataset"] == toy_dataset.name  # stored as given
+
+
+def test_normalised_and_diff():
+    a = parse({"name": "n", "settings": ["complete"], "seeds": [0, 1], "overrides": {"lr": 3e-4}})
+    b = parse(
+        {
+            "name": "n",
+            "settings": ["complete"],
+            "seeds": [0, 1, 2],
+            "overrides": {"lr": "0.0003", "batch_size": 8},
+        }
+    )
+    assert (
+        a.normalised()
+        == parse(
+            {"name": "n", "settings": ["complete"], "seeds": [0, 1], "overrides": {"lr": "3e-4"}}
+        ).normalised()
+    )
+    assert diff(a.normalised(), b.normalised()) == [
+        "overrides.batch_size: (unset) -> 8",
+        "seeds: [0, 1] -> [0, 1, 2]",
+    ]
+
+
+def test_examples_are_valid():
+    root = Path(__file__).parents[2] / "examples"
+    quick, paper, gamma = (load(str(root / f"{n}.yaml")) for n in ("quick", "paper", "gamma"))
+    assert quick.settings == SETTINGS and len(quick.trials()) == 6
+    assert len(paper.trials()) == 5 * 5 and paper.resources == {"cpu": 4.0, "gpu": 0.25}
+    assert {(c.game.setting, c.game.gamma) for c in gamma.trials()} == {
+        ("complete", 0.85),
+        ("complete", 0.95),
+        ("cumulative", 0.85),
+        ("cumulative", 0.95),
+    }
+
+
+BAD = [
+    ({"seedz": [0]}, "unknown key(s) seedz: allowed keys are " + ", ".join(ALLOWED)),
+    ({"name": None}, "missing key(s) name"),
+    ({"name": "a/b"}, "name 'a/b' must be a word"),
+    (
+        {"settings": ["compleat"]},
+        "unknown setting 'compleat': valid settings are complete, max-step",
+    ),
+    ({"settings": "complete"}, "settings must be a non-empty list"),
+    ({"seeds": []}, "seeds must be a non-empty list, got []"),
+    ({"seeds": [0, 1, 0]}, "seeds: 0 is listed twice"),
+    ({"seeds": [-1]}, "seeds: -1 is not a non-negative integer"),
+    ({"gammas": ["high"]}, "gammas: 'high' is not a number"),
+    ({"gammas": [1.5]}, "gammas: 1.5 is outside (0, 1]"),
+    ({"gammas": [0]}, "gammas: 0 is outside (0, 1]"),
+    ({"gammas": [0.85, 0.8500001]}, "trial names collide"),
+    ({"preset": "huge"}, "unknown preset 'huge'"),
+    ({"overrides": {"batchsize": 8}}, "overrides: unknown config field 'batchsize': valid fields"),
+    ({"overrides": {"batch_size": "big"}}, "overrides: batch_size: 'big' is not an integer"),
+    ({"overrides": {"seed": 3}}, "overrides: seed is set by the grid key 'seeds'"),
+    ({"overrides": {"iterations": 0}}, "iterations must be a positive integer, got 0"),
+    ({"overrides": {"sketch": "pencil"}}, "sketch 'pencil'"),
+    ({"resources": {"cpu": -1}}, "resources: cpu -1 is negative"),
+    ({"resources": {"gpu": "lots"}}, "resources: gpu 'lots' is not a number"),
+    ({"resources": {"tpu": 1}}, "resources: unknown key(s) tpu: allowed keys are cpu, gpu"),
+    ({"max_failures": "many"}, "max_failures must be an integer"),
+]
+
+
+@pytest.mark.parametrize("keys,message", BAD, ids=[m[:30] for _, m in BAD])
+def test_bad_grid_is_one_line_exit_2_and_writes_nothing(
+    write_grid, tmp_path, capsys, keys, message
+):
+    path = write_grid(**keys)
+    assert main(["launch", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {path}: ") and err.count("\n") == 1, err
+    assert message in err
+    assert not (tmp_path / "results").exists()
+
+
+@pytest.mark.parametrize(
+    "text,message",
+    [
+        ("name: g\nsettings: [complete\nseeds: [0]\n", ":3: YAML syntax error"),
+        ("- complete\n- one-step\n", "a grid file must be a mapping"),
+    ],
+)
+def test_bad_yaml(write_grid, capsys, text, message):
+    path = write_grid(text)
+    assert main(["launch", str(path), "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and str(path) in err, err
+
+
+def test_missing_grid_file(tmp_path, capsys):
+    assert main(["launch", str(tmp_path / "nope.yaml")]) == 2
+    assert "nope.yaml: no such grid file" in capsys.readouterr().err
+
+
+def test_grid_yaml_round_trip(write_grid):
+    raw = yaml.safe_load(write_grid().read_text())
+    assert parse(raw).normalised() == load(str(write_grid())).normalised()
+
+
+def test_trial_names_match_the_trainable():
+    from sketchsweep.grid import trial_name
+    from trainables.trainable import trial_name as trainable_name
+
+    grid = parse({"name": "n", "settings": list(SETTINGS), "seeds": [0, 12], "gammas": [1, 0.95]})
+    for cfg in grid.trials():
+        assert trial_name(cfg) == trainable_name(cfg)

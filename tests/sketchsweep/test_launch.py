@@ -1,0 +1,302 @@
+"""launch: the checks before any trial, Tune on local Ray, retries, resume, and a Ray head.
+
+The fake run_trial (sketchsweep_fakes) tests the launcher's mechanics in seconds; the slow
+tests run the real trainables.trainable.run_trial on a toy dataset.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+import ray
+import ray.cloudpickle
+import sketchsweep_fakes as fakes
+from sketchsweep_fakes import TINY
+
+from sketchsweep import launch as launch_mod
+from sketchsweep.cli import main
+from sketchsweep.grid import load, trial_name
+from sketchsweep.storage import read_parts
+
+ROOT = Path(__file__).parents[2]
+FAKE = {"iterations": 6, "flush_every": 2, "test_every": 3, "val_every": 2}
+
+
+@pytest.fixture(autouse=True)
+def _no_ray_left():
+    yield
+    assert not ray.is_initialized()
+
+
+@pytest.fixture
+def fake_launch(monkeypatch, tmp_path):
+    """launch() with the fake run_trial (pickled by value into the workers) and no pretraining."""
+    ray.cloudpickle.register_pickle_by_value(fakes)
+    monkeypatch.setenv("FAKE_FAIL_DIR", str(tmp_path / "failed"))
+    monkeypatch.setenv("FAKE_FAIL_AT", "5")
+    (tmp_path / "failed").mkdir()
+    monkeypatch.setattr(
+        launch_mod, "pretrain", lambda trials: ({"x": b""}, {trial_name(c): "x" for c in trials})
+    )
+
+    def run(path) -> int:
+        return launch_mod.launch(str(path), _run_trial=fakes.run_trial)
+
+    yield run
+    ray.cloudpickle.unregister_pickle_by_value(fakes)
+
+
+def parts(exp: Path) -> dict[str, tuple[int, int]]:
+    """Every result file under exp -> (inode, mtime_ns): to see what a run rewrote."""
+    out = {}
+    for folder in ("metrics", "evals", "sketches", "configs", "checkpoints"):
+        for p in (exp / folder).rglob("*"):
+            if p.is_file():
+                st = p.stat()
+                out[str(p.relative_to(exp))] = (st.st_ino, st.st_mtime_ns)
+    return out
+
+
+def intervals(exp: Path) -> dict[str, tuple[float, float]]:
+    """Trial -> (time of its first metrics part, time of its last one)."""
+    out: dict[str, list[float]] = {}
+    for p in sorted((exp / "metrics").glob("*.parquet")):
+        out.setdefault(p.name.split("__")[0], []).append(p.stat().st_mtime)
+    return {t: (min(v), max(v)) for t, v in out.items()}
+
+
+def tune_spans(exp: Path) -> dict[str, tuple[float, float]]:
+    """Trial -> (start, end) from Tune's last experiment state (whole trial, setup included)."""
+    state = json.loads(sorted(exp.glob("experiment_state-*.json"))[-1].read_text())
+    out = {}
+    for trial_json, meta_json in state["trial_data"]:
+        last = json.loads(meta_json)["last_result"]
+        name = json.loads(trial_json)["relative_logdir"]
+        out[name] = (last["timestamp"] - last["time_total_s"], last["timestamp"])
+    return out
+
+
+def max_overlap(spans: dict[str, tuple[float, float]]) -> int:
+    events = sorted([(a, 1) for a, _ in spans.values()] + [(b, -1) for _, b in spans.values()])
+    cur = best = 0
+    for _, d in events:
+        cur += d
+        best = max(best, cur)
+    return best
+
+
+def check_rows(exp: Path, trials: int, iterations: int) -> None:
+    m = read_parts(str(exp)).to_pandas()
+    assert len(m) == trials * iterations
+    assert not m.duplicated(["setting", "seed", "gamma", "iteration"]).any()
+    assert sorted(set(m["iteration"])) == list(range(1, iterations + 1))
+
+
+def test_dry_run_lists_trials_and_writes_nothing(write_grid, tmp_path, capsys):
+    path = write_grid(
+        settings=["complete", "one-step"], seeds=[0, 1], resources={"cpu": 2, "gpu": 0.5}
+    )
+    assert main(["launch", str(path), "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "g: 4 trials, preset quick, dataset emoji40, each 2 cpu + 0.5 gpu" in out
+    assert re.search(r"one-step_s1_g0\.85\s+one-step\s+1\s+0\.85\s+6", out)
+    assert not (tmp_path / "results").exists()
+
+
+def test_unwritable_storage_missing_dataset_changed_grid(write_grid, tmp_path, capsys):
+    (tmp_path / "file").write_text("")
+    path = write_grid(storage=str(tmp_path / "file" / "results"))
+    assert main(["launch", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: storage {tmp_path}/file/results is not writable: ")
+    assert err.count("\n") == 1
+
+    path = write_grid(dataset=str(tmp_path / "nodata"))
+    assert main(["launch", str(path)]) == 2
+    assert "dataset" in capsys.readouterr().err and not (tmp_path / "results" / "g").exists()
+
+    first = load(str(write_grid(seeds=[0])))
+    launch_mod.record_grid(str(tmp_path / "results" / "g"), first, str(write_grid(seeds=[0])))
+    path = write_grid(seeds=[0, 1], overrides={**TINY, "lr": 0.001})
+    assert main(["launch", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert (
+        "was started with a different grid (overrides.lr: (unset) -> 0.001; seeds: [0] -> [0, 1])"
+        in err
+        and err.count("\n") == 1
+    )
+
+
+def test_resources_no_node_can_hold(write_grid, tmp_path, capsys):
+    path = write_grid(resources={"cpu": 1, "gpu": 2})
+    assert main(["launch", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "error: no node has 2 GPUs; the cluster's largest node has 0" in err
+    assert err.count("\n") == 1
+    assert not (tmp_path / "results" / "g").exists()
+
+
+def test_fake_grid_retries_from_checkpoints_and_rerun_reruns_nothing(
+    write_grid, tmp_path, toy_dataset, fake_launch, capsys, monkeypatch
+):
+    path = write_grid(
+        settings=["complete", "one-step"],
+        seeds=[0, 1],
+        overrides=FAKE,
+        dataset=str(toy_dataset),
+        max_failures=1,
+    )
+    monkeypatch.setenv("FAKE_FAIL_SEED", "1")
+    assert fake_launch(path) == 0
+    out = capsys.readouterr().out
+    assert (
+        out.count(
+            "RETRYING from its last checkpoint after: RuntimeError: injected failure at iteration 5"
+        )
+        == 2
+    ), out
+    assert "summary: 4/4 trials finished" in out
+    exp = tmp_path / "results" / "g"
+    check_rows(exp, trials=4, iterations=6)
+    names = sorted(p.name for p in (exp / "metrics").iterdir())
+    assert not any("0000005-0000005" in n for n in names)  # the failure path's rows: dropped
+    assert len(read_parts(str(exp), "evals")) == 4 * 2 * 3
+    spans = intervals(exp)
+    assert max_overlap(spans) >= 2, spans  # trials ran side by side (retries blur the spans)
+    assert (exp / "grid.yaml").read_text() == path.read_text()
+
+    before = parts(exp)
+    t0 = time.time()
+    assert fake_launch(path) == 0
+    assert parts(exp) == before
+    assert "summary: 4/4 trials finished" in capsys.readouterr().out
+    assert time.time() - t0 < 30
+
+
+def test_failed_trial_is_reported_and_resumed_by_a_relaunch(
+    write_grid, tmp_path, toy_dataset, fake_launch, capsys
+):
+    path = write_grid(
+        settings=["retrieve"], seeds=[3], overrides=FAKE, dataset=str(toy_dataset), max_failures=0
+    )
+    assert fake_launch(path) == 1
+    out = capsys.readouterr().out
+    assert "retrieve_s3_g0.85 FAILED: RuntimeError: injected failure at iteration 5" in out
+    assert re.search(r"retrieve_s3_g0\.85\s+FAILED.*error: RuntimeError: injected failure", out)
+    exp = tmp_path / "results" / "g"
+    before = parts(exp)
+    assert "metrics/retrieve_s3_g0.85__0000005-0000005.parquet" in before
+
+    assert fake_launch(path) == 0
+    after = parts(exp)
+    for kept in (
+        "metrics/retrieve_s3_g0.85__0000001-0000002.parquet",
+        "metrics/retrieve_s3_g0.85__0000003-0000004.parquet",
+        "evals/retrieve_s3_g0.85__0000003.parquet",
+    ):
+        assert after[kept] == before[kept]  # resumed from iteration 4, not restarted
+    assert "metrics/retrieve_s3_g0.85__0000005-0000005.parquet" not in after
+    check_rows(exp, trials=1, iterations=6)
+
+
+@pytest.mark.slow
+def test_real_trials_on_local_ray(write_grid, tmp_path, toy_dataset, capsys):
+    path = write_grid(settings=["complete", "retrieve"], seeds=[0, 1], dataset=str(toy_dataset))
+    assert main(["launch", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "summary: 4/4 trials finished" in out, out
+    exp = tmp_path / "results" / "g"
+    check_rows(exp, trials=4, iterations=6)
+    ev = read_parts(str(exp), "evals").to_pandas()
+    assert len(ev) == 4 * 3 * 3 and sorted(set(ev["iteration"])) == [0, 3, 6]
+    assert max_overlap(tune_spans(exp)) >= 2, tune_spans(exp)  # side by side on 2 CPUs
+    m = read_parts(str(exp)).to_pandas()
+    assert m["train_acc"].between(0, 1).all() and (m["iter_time_s"] > 0).all()
+
+    before = parts(exp)
+    assert main(["launch", str(path)]) == 0
+    assert parts(exp) == before
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def ray_head(tmp_path, monkeypatch):
+    """A Ray head on loopback in its own session; only its processes are stopped after."""
+    port = _free_port()
+    temp = Path("/tmp") / f"sks-head-{os.getpid()}-{port}"  # short: unix socket paths
+    # Head and driver agree on token authentication, whatever ran before in this process: a
+    # driver given an explicit address uses tokens only with RAY_AUTH_MODE=token, read into
+    # Ray's config (as when set in the shell before the driver starts).
+    from ray._private.authentication.authentication_token_setup import _enable_token_auth
+
+    monkeypatch.setenv("RAY_AUTH_MODE", "token")
+    _enable_token_auth()
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "RAY_USAGE_STATS_ENABLED": "0"}
+    log = open(tmp_path / "ray-head.log", "w")
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "ray.scripts.scripts",
+            "start",
+            "--head",
+            "--block",
+            f"--port={port}",
+            f"--temp-dir={temp}",
+            "--num-cpus=2",
+            "--include-dashboard=false",
+            "--node-ip-address=127.0.0.1",
+            "--disable-usage-stats",
+        ],
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        env=env,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.time() + 60
+        while (
+            time.time() < deadline and "ray status" not in (tmp_path / "ray-head.log").read_text()
+        ):
+            assert proc.poll() is None, (tmp_path / "ray-head.log").read_text()
+            time.sleep(0.5)
+        yield f"127.0.0.1:{port}"
+    finally:
+        sid = proc.pid
+        mine = [p for p in psutil.process_iter() if _sid(p) == sid]
+        for p in mine:
+            p.send_signal(signal.SIGKILL)
+        psutil.wait_procs(mine, timeout=10)
+        log.close()
+        shutil.rmtree(temp, ignore_errors=True)
+
+
+def _sid(p: psutil.Process) -> int | None:
+    try:
+        return os.getsid(p.pid)
+    except (ProcessLookupError, PermissionError):
+        return None
+
+
+@pytest.mark.slow
+def test_launch_on_a_ray_head(write_grid, tmp_path, toy_dataset, ray_head, capsys):
+    path = write_grid(settings=["one-step"], seeds=[0, 1], dataset=str(toy_dataset))
+    assert main(["launch", str(path), "--address", ray_head]) == 0
+    assert "summary: 2/2 trials finished" in capsys.readouterr().out
+    check_rows(tmp_path / "results" / "g", trials=2, iterations=6)
