@@ -31,16 +31,20 @@ def features(embed, images: torch.Tensor, chunk: int = 128) -> torch.Tensor:
 
 
 class Embed:
-    """f_R on canvases: [B, 1, H, W] -> [B, D]; bf16 autocast and channels_last on CUDA."""
+    """f_R on canvases: [B, 1, H, W] -> [B, D], channels_last (faster on CPU and GPU), and
+    bf16 autocast on CUDA when ``fast``."""
 
     def __init__(self, backbone: torch.nn.Module, fast: bool):
         self.backbone = backbone
         self.fast = fast
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
+        if x.shape[1] == 1:
+            x = x.expand(-1, 3, -1, -1)
+        x = x.contiguous(memory_format=torch.channels_last)
         if self.fast and x.is_cuda:
             with torch.autocast("cuda", dtype=torch.bfloat16):
-                return self.backbone(x.contiguous(memory_format=torch.channels_last)).float()
+                return self.backbone(x).float()
         return self.backbone(x)
 
 
@@ -85,8 +89,7 @@ def build_agents(
         backbone = load_backbone(cfg.agent.backbone, cfg.agent.backbone_weights)
     backbone = fold_batchnorm(backbone).to(device).eval()
     fast = cfg.fast and device.type == "cuda"
-    if fast:
-        backbone = backbone.to(memory_format=torch.channels_last)
+    backbone = backbone.to(memory_format=torch.channels_last)
     dim = backbone.feature_dim
     a = cfg.agent
     agents = Agents(

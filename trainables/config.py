@@ -195,7 +195,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "canvas_size": 64,
         "backbone": "efficientnet_lite0",
         "sender_width": 16,
-        "curve_samples": 12,
+        "curve_samples": 32,
         "pretrain_iterations": 600,
         "pretrain_batch": 32,
         "iterations": 1500,

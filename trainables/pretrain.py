@@ -64,18 +64,25 @@ def _dice(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return (1 - 2 * inter / (a.pow(2).sum((1, 2, 3)) + b.pow(2).sum((1, 2, 3)) + 1e-6)).mean()
 
 
-def draw_loss(canvas: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """Distance of canvas [B, 1, H, W] to line drawing [B, 1, H, W].
+def _sigmas(size: int) -> tuple[float, float]:
+    s = size / 64
+    return 1.5 * s, 4.0 * s
+
+
+def blurred_targets(target: torch.Tensor) -> list[torch.Tensor]:
+    """The line drawing [B, 1, H, W] sharp and at two blurs, computed once per batch."""
+    return [target] + [_blur(target, sig) for sig in _sigmas(target.shape[-1])]
+
+
+def draw_loss(canvas: torch.Tensor, targets: list[torch.Tensor]) -> torch.Tensor:
+    """Distance of canvas [B, 1, H, W] to a line drawing (``blurred_targets`` of it).
 
     Soft Dice at three blurs: it rewards covering the lines as much as staying on them (a
     plain pixel distance to thin lines is smallest for an empty canvas), and the blur lets a
     stroke feel a line a few pixels away.
     """
-    s = canvas.shape[-1] / 64
-    loss = _dice(canvas, target)
-    for sigma in (1.5 * s, 4.0 * s):
-        loss = loss + _dice(_blur(canvas, sigma), _blur(target, sigma))
-    return loss / 3
+    views = [canvas] + [_blur(canvas, sig) for sig in _sigmas(canvas.shape[-1])]
+    return sum(_dice(v, t) for v, t in zip(views, targets)) / len(views)
 
 
 def draw(
@@ -143,7 +150,8 @@ def pretrain(cfg: TrialConfig, dataset=None, progress: bool = False, device: str
         for g in opt.param_groups:
             g["lr"] = 1e-3 * 0.5 * (1 + np.cos(np.pi * i / n_it))
         canvases = draw(sender, renderer, x, steps, grad=True)
-        loss = sum(draw_loss(c, x) for c in canvases) / steps
+        targets = blurred_targets(x)
+        loss = sum(draw_loss(c, targets) for c in canvases) / steps
         opt.zero_grad()
         loss.backward()
         opt.step()

@@ -54,6 +54,7 @@ class Sender(nn.Module):
         self.head = nn.Linear(cin, strokes * 6)
 
     def forward(self, planes: torch.Tensor) -> torch.Tensor:
+        planes = planes.contiguous(memory_format=torch.channels_last)  # faster convs on CPU/GPU
         h = self.layers(self.stem(planes)).mean((2, 3))
         return torch.sigmoid(self.head(h)).view(-1, self.strokes, 6)
 

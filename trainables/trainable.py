@@ -288,7 +288,8 @@ class Trial:
         return buf.getvalue()
 
     def load_bytes(self, data: bytes) -> None:
-        st = torch.load(io.BytesIO(data), map_location=self.device, weights_only=False)
+        # On CPU: generator states must stay CPU byte tensors; load_state_dict moves the rest.
+        st = torch.load(io.BytesIO(data), map_location="cpu", weights_only=False)
         a = self.agents
         a.sender.load_state_dict(st["sender"])
         a.receiver.load_state_dict(st["receiver"])
@@ -297,9 +298,7 @@ class Trial:
         self.opt_receiver.load_state_dict(st["opt_receiver"])
         self.opt_value.load_state_dict(st["opt_value"])
         self.data_gen.set_state(st["data_gen"])
-        self.play_gen.set_state(
-            st["play_gen"].cpu() if self.device.type == "cpu" else st["play_gen"]
-        )
+        self.play_gen.set_state(st["play_gen"])
         self.iteration = int(st["iteration"])
 
 

@@ -1,0 +1,69 @@
+"""``sketchsweep bench`` end to end at toy size: one JSON object, losses equal to the
+straightforward implementation's, every measurement present and positive."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+
+from sketchsweep.bench import allpairs_stroke_maps, main
+
+TOY = ["canvas_size=32", "batch_size=4", "sender_width=8", "curve_samples=8"]
+
+
+def _bench(*extra: str) -> dict:
+    out = io.StringIO()
+    sets = [a for kv in TOY for a in ("--set", kv)]
+    argv = ["--preset", "quick", "--json", "--repeats", "1", "--device", "cpu", *sets, *extra]
+    with contextlib.redirect_stdout(out):
+        assert main(argv) == 0
+    return json.loads(out.getvalue())  # exactly one JSON object on stdout
+
+
+def test_bench_json_matches_straightforward_and_has_every_number():
+    r = _bench("--scale-batches", "2,4", "--scale-canvases", "32")
+    for key in (
+        "iters_per_s", "ratio_vs_straightforward", "renderer_ratio", "achieved_flops",
+        "peak_flops", "peak_rss_mb", "eval_games_per_s", "flops_per_iter", "split",
+        "scaling", "device_name", "preset", "notes", "loss_max_abs_diff",
+    ):  # fmt: skip
+        assert key in r, key
+    assert r["preset"] == "quick" and r["device"] == "cpu"
+    assert r["loss_max_abs_diff"] < 1e-3
+    assert set(r["straightforward"]["loss_diff"]) == {"actor_loss", "value_loss"}
+    assert r["straightforward"]["replay_max_abs_diff"] < 1e-5  # the snapshot restores everything
+    assert r["renderer"]["max_abs_diff_allpairs"] < 1e-4  # same formula, computed the slow way
+    for key in ("iters_per_s", "ratio_vs_straightforward", "renderer_ratio", "achieved_flops",
+                "peak_flops", "peak_rss_mb", "eval_games_per_s"):  # fmt: skip
+        assert r[key] > 0, key
+    # The straightforward iteration re-runs f_R many times per step: far more FLOPs.
+    assert r["straightforward"]["flops_per_iter"] > 3 * r["flops_per_iter"]
+    assert sum(v["pct"] for v in r["split"].values()) >= 99  # > 100 only if 'other' is clipped
+    assert all(v["s"] >= 0 for v in r["split"].values())
+    assert [(s["canvas"], s["batch"]) for s in r["scaling"]] == [(32, 2), (32, 4)]
+    assert all(s["iter_time_s"] > 0 and 1 <= s["steps_drawn"] <= 7 for s in r["scaling"])
+
+
+def test_bench_losses_match_in_max_step():
+    r = _bench("--set", "setting=max-step", "--scale-batches", "")
+    assert r["loss_max_abs_diff"] < 1e-3
+    assert "scaling" not in r
+
+
+def test_allpairs_renderer_is_our_formula():
+    import torch
+
+    from trainables.render import stroke_maps
+
+    strokes = torch.rand(7, 6, generator=torch.Generator().manual_seed(0))
+    fast = stroke_maps(strokes, 24, 1.5, 10)
+    slow = allpairs_stroke_maps(strokes, 24, 1.5, 10)
+    assert slow.shape == (7, 24, 24)
+    assert torch.allclose(fast, slow, atol=1e-5)
+
+
+def test_bench_bad_arguments_exit_2(capsys):
+    assert main(["--set", "no_such_field=1"]) == 2
+    assert "no_such_field" in capsys.readouterr().err
+    assert main(["--scale-batches", "a,b"]) == 2
