@@ -459,12 +459,20 @@ def bench_renderer(trial, repeats: int) -> dict[str, float]:
         for k, f in (("ours", ours), ("allpairs", allpairs), ("segments", segments))
     }
     out = {k: run(f) for k, f in (("ours", ours), ("allpairs", allpairs), ("segments", segments))}
+
+    def fwd(draw):
+        with torch.no_grad():
+            return draw(canvas, strokes)
+
+    t_fwd = {k: _median_time(lambda f=f: fwd(f), dev, repeats) for k, f in (("ours", ours), ("segments", segments))}
     return {
         "ours_s": t["ours"],
         "allpairs_s": t["allpairs"],
         "segments_s": t["segments"],
-        "ratio": t["allpairs"] / t["ours"],
-        "ratio_segments": t["segments"] / t["ours"],
+        # the straightforward renderer: all-pairs pixel-to-segment distances
+        "ratio": t["segments"] / t["ours"],
+        "ratio_forward": t_fwd["segments"] / t_fwd["ours"],
+        "ratio_allpairs_samples": t["allpairs"] / t["ours"],
         "max_abs_diff_allpairs": (out["ours"] - out["allpairs"]).abs().max().item(),
         "max_abs_diff_segments": (out["ours"] - out["segments"]).abs().max().item(),
     }
@@ -670,8 +678,9 @@ def bench(cfg, preset: str, repeats: int, batches, canvases, log=None) -> dict[s
         "of our intensity formula; all T steps drawn (ours stops once every game ended, on CPU)",
         "loss_max_abs_diff: actor and value losses of the two implementations on the same "
         "iterations; the loss maths (trainables.surrogate) is shared, the rollouts are not",
-        "renderer_ratio: all-pairs pixel x sample Gaussians (our formula) / our separable "
-        "Renderer, forward + backward; ratio_segments: render.naive_stroke_maps (distance to "
+        "renderer_ratio: render.naive_stroke_maps (all-pairs pixel-to-segment distances) / our "
+        "separable Renderer, forward + backward (ratio_forward: forward only); "
+        "ratio_allpairs_samples: all-pairs pixel x sample Gaussians (our formula); (distance to "
         "nearest segment, a slightly different image) / ours",
         "flops: FlopCounterMode (matmul/conv only, elementwise ops not counted); achieved = "
         "median over iterations of flops / time of that same iteration",
@@ -712,11 +721,12 @@ def format_report(r: dict[str, Any]) -> str:
         "draws all T steps)",
         f"  loss max |diff|: actor {sf['loss_diff']['actor_loss']:.2e}, "
         f"value {sf['loss_diff']['value_loss']:.2e}",
-        f"renderer alone (fwd+bwd): ours {rd['ours_s'] * 1e3:.2f} ms, all-pairs (same formula) "
-        f"{rd['allpairs_s'] * 1e3:.2f} ms -> {rd['ratio']:.1f}x (max |diff| "
-        f"{rd['max_abs_diff_allpairs']:.1e}); naive_stroke_maps {rd['segments_s'] * 1e3:.2f} ms "
-        f"-> {rd['ratio_segments']:.1f}x (a different image, max |diff| "
-        f"{rd['max_abs_diff_segments']:.2f})",
+        f"renderer alone (fwd+bwd): ours {rd['ours_s'] * 1e3:.2f} ms, all-pairs pixel-to-segment "
+        f"{rd['segments_s'] * 1e3:.2f} ms -> {rd['ratio']:.1f}x (forward only "
+        f"{rd['ratio_forward']:.1f}x; max |diff| {rd['max_abs_diff_segments']:.2f}: distance to "
+        f"the polyline vs our sum of Gaussians); all-pairs pixel x sample (our formula) "
+        f"{rd['allpairs_s'] * 1e3:.2f} ms -> {rd['ratio_allpairs_samples']:.1f}x (max |diff| "
+        f"{rd['max_abs_diff_allpairs']:.1e})",
         "",
         f"FLOPs per iteration: ours {r['flops_per_iter'] / 1e9:.1f} GFLOP, straightforward "
         f"{sf['flops_per_iter'] / 1e9:.1f} GFLOP",

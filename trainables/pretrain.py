@@ -188,10 +188,17 @@ def pretrained_sender(cfg: TrialConfig, progress: bool = False, dataset=None) ->
             try:
                 data = path.read_bytes()
                 torch.load(io.BytesIO(data), weights_only=True)
+                if progress:
+                    _print_cached_report(path)
                 return data
             except Exception:  # a damaged cache file: train again
                 path.unlink(missing_ok=True)
-        sender, report = pretrain(cfg, dataset=ds, progress=progress)
+        threads = torch.get_num_threads()
+        torch.set_num_threads(os.cpu_count() or 1)  # once per sweep, before any trial: all cores
+        try:
+            sender, report = pretrain(cfg, dataset=ds, progress=progress)
+        finally:
+            torch.set_num_threads(threads)
         buf = io.BytesIO()
         torch.save(sender.state_dict(), buf)
         tmp = path.with_suffix(".tmp")
@@ -201,6 +208,13 @@ def pretrained_sender(cfg: TrialConfig, progress: bool = False, dataset=None) ->
         if progress:
             print(format_report(report))
         return buf.getvalue()
+
+
+def _print_cached_report(path: Path) -> None:
+    meta = path.with_suffix(".json")
+    if meta.exists():
+        print(f"pretrained sender from the cache ({path})")
+        print(format_report(json.loads(meta.read_text())))
 
 
 def format_report(report: dict) -> str:
