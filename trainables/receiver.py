@@ -15,6 +15,7 @@ class Receiver(nn.Module):
         super().__init__()
         self.key = nn.Linear(feat_dim, embed_dim, bias=False)  # g_R^K
         self.query = nn.Linear(feat_dim, embed_dim, bias=False)  # g_R^Q
+        self.scale = embed_dim**-0.5
 
     def context_keys(self, context_feats: torch.Tensor) -> torch.Tensor:
         """context_feats: [B, M, D] -> keys [B, M, E], computed once per game."""
@@ -26,4 +27,7 @@ class Receiver(nn.Module):
         """keys [B, M, E], canvas features [B, D] -> logits [B, M + 1] (last = wait)."""
         k = torch.cat([keys, self.key(prev_feats)[:, None]], 1)  # [B, M+1, E]
         q = self.query(cur_feats)  # [B, E]
-        return torch.einsum("bme,be->bm", k, q)
+        # Scaled by 1/sqrt(E), a reparametrisation of the paper's dot product: with raw f_R
+        # features (|f| ~ 75 for EfficientNet-Lite0) the unscaled initial logits spread over
+        # ~13 nats, the softmax saturates, and the expected reward's gradient vanishes.
+        return torch.einsum("bme,be->bm", k, q) * self.scale
