@@ -86,12 +86,15 @@ def run_one(cfg: Any, out: str) -> int:
 
     import torch
 
-    from sketchsweep.grid import diff, trial_name
-    from sketchsweep.storage import latest_checkpoint, resolve
+    from sketchsweep.grid import check_batch, diff, trial_name
+    from sketchsweep.launch import check_storage
+    from sketchsweep.storage import first_unreadable, latest_checkpoint, resolve
     from trainables.pretrain import pretrained_sender
     from trainables.trainable import run_trial
 
     name = trial_name(cfg)
+    check_batch(cfg)
+    check_storage(out)
     fs, root = resolve(out)
     try:
         with fs.open_input_stream(f"{root}/configs/{name}.json") as f:
@@ -105,7 +108,7 @@ def run_one(cfg: Any, out: str) -> int:
             "use another --out or the same options"
         )
     torch.set_num_threads(cfg.threads)
-    state = latest_checkpoint(out, name)
+    state = latest_checkpoint(out, name, before=first_unreadable(out, name))
     sender = pretrained_sender(cfg, progress=True)
     sink = _PrintingSink(out, name, cfg.optim.iterations)
     print(
@@ -161,7 +164,7 @@ def cmd_pretrain(args: argparse.Namespace) -> int:
     from trainables.pretrain import pretrained_sender
 
     t0 = time.time()
-    data = pretrained_sender(cfg, progress=True)
+    data = pretrained_sender(cfg, progress=True, threads=os.cpu_count())
     msg = f"sender ready: {len(data) / 1e6:.1f} MB in {time.time() - t0:.0f} s"
     if args.out:
         tmp = f"{args.out}.tmp-{os.getpid()}"

@@ -197,6 +197,10 @@ def parse(raw: Any, path: str = "<grid>") -> Grid:
         trials = grid.trials()
     except UserError as e:
         raise bad(str(e)) from None
+    try:
+        check_batch(trials[0])  # every trial has the same data and batch fields
+    except UserError as e:
+        raise bad(f"overrides: {e}") from None
     names = [trial_name(c) for c in trials]
     dupes = sorted({n for n in names if names.count(n) > 1})
     if dupes:
@@ -207,6 +211,18 @@ def parse(raw: Any, path: str = "<grid>") -> Grid:
 def trial_name(cfg: TrialConfig) -> str:
     """The trial's name (docs/layout.md); the same as trainables.trainable.trial_name."""
     return f"{cfg.game.setting}_s{cfg.seed}_g{cfg.game.gamma:g}"
+
+
+def check_batch(cfg: TrialConfig) -> None:
+    """UserError if a training batch cannot be filled from the seen split without reusing a
+    sender image: batch_size must be at most train_classes x seen_per_class."""
+    d, b = cfg.data, cfg.optim.batch_size
+    seen = d.train_classes * d.seen_per_class
+    if b > seen:
+        raise UserError(
+            f"batch_size {b} is larger than the seen split ({d.train_classes} train_classes x "
+            f"{d.seen_per_class} seen_per_class = {seen} images): use batch_size <= {seen}"
+        )
 
 
 def _list_of(v: Any, key: str, path: str) -> list[Any]:

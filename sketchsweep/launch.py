@@ -1,11 +1,12 @@
 """Run a grid's trials on Ray Tune, on this machine or a cluster, and resume it when relaunched.
 
 Everything that can be checked is checked before a trial starts: the grid (grid.py), storage
-writable, dataset present, grid unchanged since the first launch, each trial's resources on
-some node. Senders are pretrained once per distinct sender in the driver and handed to trials
-as bytes. Each trial writes its results through a ParquetSink and reports to Tune only at
-checkpoints. Relaunching restores the Tune experiment: finished trials are not rerun, unfinished
-and failed ones continue from their last checkpoint.
+writable, dataset present and large enough for the splits, grid unchanged since the first
+launch, each trial's resources on some node. Senders are pretrained once per distinct sender
+in the driver and handed to trials as bytes. Each trial writes its results through a
+ParquetSink and reports to Tune only at checkpoints. Relaunching restores the Tune experiment:
+finished trials are not rerun, unfinished and failed ones continue from their last checkpoint
+(docs/failures.md).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import os
 import shutil
 import sys
 import tempfile
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -24,7 +26,14 @@ import pyarrow.fs as pafs
 
 from sketchsweep.grid import BUNDLED_DATASETS, Grid, GridError, diff, load, trial_name
 from sketchsweep.progress import first_line, flat_trial_name
-from sketchsweep.storage import ParquetSink, join, resolve, write_atomic
+from sketchsweep.storage import (
+    ParquetSink,
+    StorageWarning,
+    first_unreadable,
+    join,
+    resolve,
+    write_atomic,
+)
 from trainables.errors import UserError
 
 # Tune's own files stay small: no CSV/JSON/TensorBoard loggers (our Parquet has every row).
@@ -35,6 +44,7 @@ TUNE_ENV = {
     "TUNE_WARN_EXCESSIVE_EXPERIMENT_CHECKPOINT_SYNC_THRESHOLD_S": "0",
 }
 STATE_FILE = "state.pt"
+STATE_META = "state.json"  # {"iteration": i, "sha256": ...} of STATE_FILE, to detect damage
 _ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -61,6 +71,10 @@ def launch(
     check_storage(storage)
     check_dataset(grid)
     check_unchanged(exp_dir, grid)
+    try:
+        check_data(trials)
+    except UserError as e:
+        raise GridError(f"{grid.path}: {e}") from None
 
     import ray
 
@@ -120,6 +134,17 @@ def check_dataset(grid: Grid) -> None:
             f"{grid.path}: dataset {grid.dataset!r} does not exist ({path}): "
             "use emoji40 or a dataset folder"
         )
+
+
+def check_data(trials: list) -> None:
+    """Load the dataset as the trials will (they share one data config) and plan its test
+    games: a folder with too few classes or images is a UserError before Ray starts."""
+    from trainables.data import SPLITS, load_dataset, test_games
+
+    cfg = trials[0]
+    ds = load_dataset(cfg.data, size=cfg.agent.canvas_size)
+    for split in SPLITS:
+        test_games(ds, split)
 
 
 def check_unchanged(exp_dir: str, grid: Grid) -> None:
@@ -228,7 +253,7 @@ def pretrain(trials: list) -> tuple[dict[str, bytes], dict[str, str]]:
         # The cache key is the dataset's content and these fields; without them, every trial.
         key = (cfg.data, tuple(flat[k] for k in fields)) if fields else trial_name(cfg)
         if key not in by_key:
-            data = pt.pretrained_sender(cfg, progress=True)
+            data = pt.pretrained_sender(cfg, progress=True, threads=os.cpu_count())
             by_key[key] = hashlib.sha256(data).hexdigest()
             senders.setdefault(by_key[key], data)
         sender_of[trial_name(cfg)] = by_key[key]
@@ -246,9 +271,12 @@ class TuneSink(ParquetSink):
         metrics = {k: v for k, v in last.items() if isinstance(v, (int, float, str, bool))}
         metrics["iteration"] = iteration
         self.reported = metrics
+        meta = {"iteration": iteration, "sha256": hashlib.sha256(state).hexdigest()}
         with tempfile.TemporaryDirectory(prefix="sks-ckpt-") as d:
             with open(os.path.join(d, STATE_FILE), "wb") as f:
                 f.write(state)
+            with open(os.path.join(d, STATE_META), "w") as f:
+                json.dump(meta, f)
             tune.report(metrics, checkpoint=tune.Checkpoint.from_directory(d))
 
 
@@ -269,12 +297,46 @@ def train_trial(
     state = None
     ckpt = tune.get_checkpoint()
     if ckpt is not None:
-        with ckpt.as_directory() as d, open(os.path.join(d, STATE_FILE), "rb") as f:
-            state = f.read()
+        state = tune_state(ckpt.filesystem, ckpt.path, first_unreadable(exp_dir, name))
     sink = TuneSink(exp_dir, name)
     summary = run_trial(cfg, sink, state=state, sender_init=senders[sender_of[name]])
     final = {k: v for k, v in (summary or {}).items() if isinstance(v, (int, float, str, bool))}
     tune.report({**sink.reported, **final})
+
+
+def tune_state(fs: pafs.FileSystem, path: str, before: int | None = None) -> bytes | None:
+    """State bytes of the newest intact Tune checkpoint of a trial, from the one at ``path``
+    back through the older ``checkpoint_*`` beside it; None if none is intact.
+
+    A checkpoint whose state does not match its recorded sha256 (truncated, damaged) is
+    skipped with a warning, as is one at or after iteration ``before`` (a metrics part from
+    there on is unreadable: its rows are computed again)."""
+    parent, name = path.rstrip("/").rsplit("/", 1)
+    infos = fs.get_file_info(pafs.FileSelector(parent, allow_not_found=True))
+    dirs = sorted(
+        (i.base_name for i in infos if i.type == pafs.FileType.Directory),
+        reverse=True,
+    )
+    for d in [d for d in dirs if d.startswith("checkpoint_") and d <= name]:
+        try:
+            with fs.open_input_stream(f"{parent}/{d}/{STATE_META}") as f:
+                meta = json.loads(f.read())
+            with fs.open_input_stream(f"{parent}/{d}/{STATE_FILE}") as f:
+                data = f.read()
+        except (OSError, ValueError) as e:
+            msg = f"skipping unreadable checkpoint {parent}/{d}: {e}"
+            warnings.warn(msg, StorageWarning, stacklevel=2)
+            continue
+        if before is not None and meta["iteration"] >= before:
+            continue
+        if hashlib.sha256(data).hexdigest() == meta["sha256"]:
+            return data
+        warnings.warn(
+            f"skipping damaged checkpoint {parent}/{d} (checksum mismatch)",
+            StorageWarning,
+            stacklevel=2,
+        )
+    return None
 
 
 def _dirname(trial: Any) -> str:
@@ -336,7 +398,9 @@ def _fit(
             trainable,
             param_space={"trial": tune.grid_search([c.to_flat() for c in trials])},
             tune_config=tune.TuneConfig(
-                trial_dirname_creator=_dirname, trial_name_creator=_dirname
+                trial_dirname_creator=_dirname,
+                trial_name_creator=_dirname,
+                reuse_actors=True,  # a worker runs trial after trial: torch imported once
             ),
             run_config=run_config,
         )

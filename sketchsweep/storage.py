@@ -252,15 +252,18 @@ class ParquetSink:
             _delete(self.fs, f"{folder}/{name}")
 
 
-def latest_checkpoint(exp_dir: str, trial: str) -> bytes | None:
-    """The state bytes of ``trial``'s newest intact checkpoint under ``exp_dir``, or None.
+def latest_checkpoint(exp_dir: str, trial: str, before: int | None = None) -> bytes | None:
+    """The state bytes of ``trial``'s newest intact checkpoint under ``exp_dir`` (before
+    iteration ``before`` if given), or None.
 
     A checkpoint whose content does not match the sha256 in its name (truncated, damaged) is
     skipped with a warning and the one before it is used."""
     fs, root = resolve(exp_dir)
     folder = join(root, "checkpoints", trial)
     found = [(int(m["it"]), n, m["sha"]) for n in _list(fs, folder) if (m := _CKPT.match(n))]
-    for _, name, sha in sorted(found, reverse=True):
+    for it, name, sha in sorted(found, reverse=True):
+        if before is not None and it >= before:
+            continue
         try:
             with fs.open_input_stream(f"{folder}/{name}") as f:
                 data = f.read()
@@ -276,6 +279,32 @@ def latest_checkpoint(exp_dir: str, trial: str) -> bytes | None:
             StorageWarning,
             stacklevel=2,
         )
+    return None
+
+
+def first_unreadable(exp_dir: str, trial: str) -> int | None:
+    """The first iteration of ``trial``'s earliest metrics part that cannot be read (with a
+    warning), or None: a resume must start before it to write those rows again."""
+    fs, root = resolve(exp_dir)
+    parts = [
+        (int(m["first"]), n)
+        for n in _list(fs, join(root, "metrics"))
+        if (m := _PART.match(n)) and m["trial"] == trial
+    ]
+    for first, name in sorted(parts):
+        path = join(root, "metrics", name)
+        try:
+            with fs.open_input_file(path) as f:
+                pq.read_metadata(f)
+        except FileNotFoundError:
+            continue
+        except Exception as e:  # truncated or damaged part
+            warnings.warn(
+                f"unreadable part {path} ({e}): resuming before iteration {first}",
+                StorageWarning,
+                stacklevel=2,
+            )
+            return first
     return None
 
 

@@ -90,7 +90,9 @@ class OptimConfig:
     batch_size: int = 64
     """Games per iteration."""
     lr: float = 1e-4
-    """Adam learning rate of sender, receiver and value net."""
+    """Adam learning rate of the receiver and the value net."""
+    sender_lr: float = 1e-4
+    """Adam learning rate the sender warms up to."""
     warmup: int = 2000
     """Sender lr warms up linearly from 0 over this many iterations (not in sender-fixed)."""
     decay_every: int = 1000
@@ -196,12 +198,13 @@ PRESETS: dict[str, dict[str, Any]] = {
         "backbone": "efficientnet_lite0",
         "sender_width": 16,
         "curve_samples": 32,
-        "pretrain_iterations": 600,
+        "pretrain_iterations": 300,
         "pretrain_batch": 32,
-        "iterations": 1500,
+        "iterations": 600,
         "batch_size": 32,
         "lr": 3e-4,
-        "warmup": 100,
+        "sender_lr": 3e-5,
+        "warmup": 300,
         "decay_every": 500,
         "val_every": 50,
         "val_batches": 4,

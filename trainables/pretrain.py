@@ -172,8 +172,14 @@ def _bar(total: int, on: bool):
     return tqdm(total=total, desc="pretrain sender", unit="it", mininterval=2.0)
 
 
-def pretrained_sender(cfg: TrialConfig, progress: bool = False, dataset=None) -> bytes:
-    """The cached pretrained sender's state bytes; pretrains on first use (under a file lock)."""
+def pretrained_sender(
+    cfg: TrialConfig, progress: bool = False, dataset=None, threads: int | None = None
+) -> bytes:
+    """The cached pretrained sender's state bytes; pretrains on first use (under a file lock).
+
+    ``threads``: torch threads for pretraining (the launcher gives every core, since it
+    pretrains before any trial starts); None keeps the caller's.
+    """
     from filelock import FileLock
 
     from trainables.data import load_dataset
@@ -193,12 +199,12 @@ def pretrained_sender(cfg: TrialConfig, progress: bool = False, dataset=None) ->
                 return data
             except Exception:  # a damaged cache file: train again
                 path.unlink(missing_ok=True)
-        threads = torch.get_num_threads()
-        torch.set_num_threads(os.cpu_count() or 1)  # once per sweep, before any trial: all cores
+        before = torch.get_num_threads()
+        torch.set_num_threads(threads or before)
         try:
             sender, report = pretrain(cfg, dataset=ds, progress=progress)
         finally:
-            torch.set_num_threads(threads)
+            torch.set_num_threads(before)
         buf = io.BytesIO()
         torch.save(sender.state_dict(), buf)
         tmp = path.with_suffix(".tmp")

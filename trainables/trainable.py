@@ -67,7 +67,7 @@ class Trial:
         self.splits = {s: self._split_tensors(getattr(self.ds, s)) for s in SPLITS}
         a = self.agents
         o = cfg.optim
-        self.opt_sender = torch.optim.Adam(a.sender.parameters(), lr=o.lr, betas=(0.9, 0.999))
+        self.opt_sender = torch.optim.Adam(a.sender.parameters(), lr=o.sender_lr, betas=(0.9, 0.999))
         self.opt_receiver = torch.optim.Adam(a.receiver.parameters(), lr=o.lr, betas=(0.9, 0.999))
         self.opt_value = torch.optim.Adam(a.value.parameters(), lr=o.lr, betas=(0.9, 0.999))
         self.data_gen = torch.Generator().manual_seed(cfg.seed)
@@ -118,11 +118,11 @@ class Trial:
         """(sender, receiver) learning rates at 0-based iteration i [ref]."""
         o = self.cfg.optim
         if i < o.warmup:
-            sender = o.lr * (i + 1) / o.warmup if self.train_sender else o.lr
+            sender = o.sender_lr * (i + 1) / o.warmup if self.train_sender else o.sender_lr
             return sender, o.lr
         k = (i - o.warmup) / o.decay_every
         receiver = o.lr * o.receiver_decay**k
-        return o.lr * o.sender_decay**k, max(receiver, min(o.lr, o.receiver_lr_floor))
+        return o.sender_lr * o.sender_decay**k, max(receiver, min(o.lr, o.receiver_lr_floor))
 
     # ---------------------------------------------------------------- training
     def train_step(self) -> dict[str, float]:
@@ -135,19 +135,27 @@ class Trial:
         batch = self._batch("seen", cfg.optim.batch_size, self.data_gen)
         setting = cfg.game.setting
         surrogate = setting not in ("retrieve", "cumulative")
-        ro = rollout(
-            a,
-            batch,
-            cfg.steps,
-            early_decision=self.early_decision,
-            noise=cfg.agent.sender_noise,
-            sample=True,
-            with_values=surrogate,
-            grad_sender=self.train_sender,
-            stop_early=self.device.type == "cpu",
-            timeout_reward=cfg.game.timeout_reward,
-            generator=self.play_gen,
-        )
+        try:
+            ro = rollout(
+                a,
+                batch,
+                cfg.steps,
+                early_decision=self.early_decision,
+                noise=cfg.agent.sender_noise,
+                sample=True,
+                with_values=surrogate,
+                grad_sender=self.train_sender,
+                stop_early=self.device.type == "cpu",
+                timeout_reward=cfg.game.timeout_reward,
+                generator=self.play_gen,
+            )
+        except RuntimeError as e:  # torch.multinomial refuses NaN/inf probabilities (CPU)
+            if "probability tensor" not in str(e):
+                raise
+            raise TrainingDiverged(
+                f"receiver probabilities are not finite at iteration {self.iteration + 1} "
+                f"({trial_name(self.cfg)}): lower lr or check the data"
+            ) from None
         actor, value = self._losses(ro, batch)
         for opt in (self.opt_sender, self.opt_receiver, self.opt_value):
             opt.zero_grad(set_to_none=True)

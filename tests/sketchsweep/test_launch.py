@@ -41,8 +41,10 @@ def _no_ray_left():
 
 @pytest.fixture
 def fake_launch(monkeypatch, tmp_path):
-    """launch() with the fake run_trial (pickled by value into the workers) and no pretraining."""
+    """launch() with the fake run_trial (pickled by value into the workers), no pretraining
+    and no dataset check (the fake trials read no data)."""
     ray.cloudpickle.register_pickle_by_value(fakes)
+    monkeypatch.setattr(launch_mod, "check_data", lambda trials: None)
     monkeypatch.setenv("FAKE_FAIL_DIR", str(tmp_path / "failed"))
     monkeypatch.setenv("FAKE_FAIL_AT", "5")
     (tmp_path / "failed").mkdir()

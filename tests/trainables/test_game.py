@@ -122,3 +122,16 @@ def test_run_trial_writes_rows_evals_and_canvases(toy_dataset):
     assert {r["split"] for r in sink.eval_rows} == {"seen", "unseen_instance", "unseen_class"}
     assert not math.isnan(sink.rows[2]["val_acc"]) and math.isnan(sink.rows[0]["val_acc"])
     assert last["iteration"] == 6
+
+
+def test_tiny_trial_learns_above_chance(toy_dataset):
+    """Toy shapes, 32 px: the pair gets clearly above chance (1/3) within 80 iterations."""
+    cfg = _cfg(toy_dataset, setting="complete", iterations=80, batch_size=16, val_batches=4,
+               val_every=40, test_every=80, flush_every=40, pretrain_iterations=60, lr=1e-3)
+    sink = MemorySink()
+    run_trial(cfg, sink)
+    first = sink.eval_rows[0]
+    last_seen = [r for r in sink.eval_rows if r["iteration"] == 80 and r["split"] == "seen"][0]
+    assert first["iteration"] == 0
+    assert last_seen["acc"] > 0.6, last_seen
+    assert sink.rows[-1]["val_acc"] > 0.6

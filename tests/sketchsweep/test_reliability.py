@@ -1,0 +1,394 @@
+"""What happens when things fail (issue 7): a killed driver, a killed trial worker, a trial
+that diverges, damaged files on disk, and bad input refused before any trial starts.
+
+Real trials of a toy dataset on local Ray (2 CPUs); the tests marked slow run whole sweeps.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import pandas as pd
+import psutil
+import pyarrow.fs as pafs
+import pytest
+import ray
+import ray.cloudpickle
+import yaml
+from sketchsweep_fakes import TINY
+
+from sketchsweep import launch as launch_mod
+from sketchsweep.cli import main
+from sketchsweep.storage import StorageWarning, first_unreadable, read_parts
+
+ROOT = Path(__file__).parents[2]
+ITERS = 15
+# Real trials of ~3 s: 15 iterations, a checkpoint every 3, tests at 0, 6, 12 and 15.
+REAL = {**TINY, "iterations": ITERS, "flush_every": 3, "val_every": 3, "test_every": 6}
+
+
+@pytest.fixture(autouse=True)
+def _no_ray_left():
+    yield
+    assert not ray.is_initialized()
+
+
+def grid_file(folder: Path, name: str, storage: Path, dataset: Path, **keys) -> Path:
+    grid = {
+        "name": name,
+        "storage": str(storage),
+        "settings": ["complete"],
+        "seeds": [0, 1],
+        "dataset": str(dataset),
+        "overrides": dict(REAL),
+        "resources": {"cpu": 1, "gpu": 0},
+        **keys,
+    }
+    path = folder / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(grid))
+    return path
+
+
+def metrics(exp: Path) -> pd.DataFrame:
+    m = read_parts(str(exp)).to_pandas()
+    return m.sort_values(["trial", "iteration"]).reset_index(drop=True)
+
+
+def evals(exp: Path) -> pd.DataFrame:
+    e = read_parts(str(exp), "evals").to_pandas()
+    return e.sort_values(["trial", "iteration", "split"]).reset_index(drop=True)
+
+
+def assert_rows(m: pd.DataFrame, expected: dict[str, int]) -> None:
+    """Exactly iterations 1..n of each trial: no gap, no duplicate."""
+    got = {t: g["iteration"].tolist() for t, g in m.groupby("trial")}
+    assert got == {t: list(range(1, n + 1)) for t, n in expected.items()}
+
+
+def assert_same(a: pd.DataFrame, b: pd.DataFrame) -> None:
+    """Bit-identical loss/accuracy columns (NaN where the other is NaN); iter_time_s ignored."""
+    cols = [c for c in a.columns if c != "iter_time_s"]
+    pd.testing.assert_frame_equal(a[cols], b[cols], check_exact=True)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory, toy_dataset):
+    """An uninterrupted sweep of the grid the fault tests break (2 trials, 15 iterations)."""
+    tmp = tmp_path_factory.mktemp("reference")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("SKETCHSWEEP_CACHE", str(tmp_path_factory.getbasetemp() / "cache"))
+        path = grid_file(tmp, "reference", tmp / "results", toy_dataset)
+        assert main(["launch", str(path)]) == 0
+    exp = tmp / "results" / "reference"
+    m, e = metrics(exp), evals(exp)
+    assert_rows(m, {"complete_s0_g0.85": ITERS, "complete_s1_g0.85": ITERS})
+    return m, e
+
+
+# ------------------------------------------------------------------ 1. the driver killed
+
+
+def _parts_per_trial(exp: Path) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for p in (exp / "metrics").glob("*.parquet"):
+        if not p.name.startswith("."):
+            out[p.name.split("__")[0]] = out.get(p.name.split("__")[0], 0) + 1
+    return out if len(out) == 2 else {}
+
+
+def _session(sid: int) -> list[psutil.Process]:
+    """The live (not zombie) processes of session ``sid``."""
+    out = []
+    for p in psutil.process_iter():
+        try:
+            if os.getsid(p.pid) == sid and p.status() != psutil.STATUS_ZOMBIE:
+                out.append(p)
+        except (ProcessLookupError, PermissionError, psutil.Error):
+            pass
+    return out
+
+
+@pytest.mark.slow
+def test_driver_killed_mid_sweep_is_resumed_bit_identically(
+    tmp_path, toy_dataset, reference, capsys
+):
+    path = grid_file(tmp_path, "sweep", tmp_path / "results", toy_dataset)
+    exp = tmp_path / "results" / "sweep"
+    short_tmp = Path("/tmp") / f"sks-kill-{os.getpid()}"  # Ray's socket paths must stay short
+    short_tmp.mkdir(exist_ok=True)
+    env = {
+        **os.environ,
+        "PYTHONPATH": str(ROOT),
+        "TMPDIR": str(short_tmp),
+        "RAY_USAGE_STATS_ENABLED": "0",
+    }
+    log = open(tmp_path / "driver.log", "w")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sketchsweep", "launch", str(path)],
+        cwd=ROOT,
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,  # the driver and every Ray process it starts: one session
+    )
+    try:
+        deadline = time.time() + 120
+        while min(_parts_per_trial(exp).values(), default=0) < 2:  # checkpoints at 3 and 6
+            assert proc.poll() is None, (tmp_path / "driver.log").read_text()
+            assert time.time() < deadline, (tmp_path / "driver.log").read_text()
+            time.sleep(0.02)
+        time.sleep(0.2)  # Tune snapshots its state at every 2nd checkpoint of a trial
+        tree = psutil.Process(proc.pid).children(recursive=True)
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=20)  # (not through psutil: Popen must reap its own child)
+        others = {p.pid: p for p in [*tree, *_session(proc.pid)] if p.pid != proc.pid}
+        for p in others.values():  # any Ray process that left the process group
+            try:
+                p.send_signal(signal.SIGKILL)
+            except psutil.NoSuchProcess:
+                pass
+        psutil.wait_procs(list(others.values()), timeout=20)
+        assert not _session(proc.pid)  # nothing of the killed sweep outlives it
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        log.close()
+        shutil.rmtree(short_tmp, ignore_errors=True)
+    assert proc.returncode == -signal.SIGKILL
+    written = len(read_parts(str(exp)))
+    assert 0 < written < 2 * ITERS  # killed in the middle
+
+    # A crash can also leave the newest Tune checkpoint damaged: the resume falls back past it.
+    ckpts = sorted((exp / "complete_s0_g0.85").glob("checkpoint_*/state.pt"))
+    if len(ckpts) >= 2:
+        ckpts[-1].write_bytes(ckpts[-1].read_bytes()[:100])
+    first_parts = {p: p.stat().st_ino for p in (exp / "metrics").glob("*__0000001-0000003.*")}
+
+    assert main(["launch", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert f"resuming {exp}" in out and "summary: 2/2 trials finished" in out, out
+    kept = [p.name for p, ino in first_parts.items() if p.exists() and p.stat().st_ino == ino]
+    print(f"killed after {written} rows; resumed from a checkpoint (rows 1..3 kept): {kept}")
+    assert kept  # not started over: at least one trial continued from its checkpoint
+    m = metrics(exp)
+    assert_rows(m, {"complete_s0_g0.85": ITERS, "complete_s1_g0.85": ITERS})
+    ref_m, ref_e = reference
+    assert_same(m, ref_m)
+    assert_same(evals(exp), ref_e)
+
+
+# ------------------------------------------------------------------ 2, 3. trials that fail
+
+
+def faulty_run_trial(cfg, sink, state=None, sender_init=None, dataset=None, *, plan, marker_dir):
+    """trainables.trainable.run_trial, with the fault ``plan[trial] = (what, iteration)``
+    injected in the worker: 'kill' SIGKILLs the worker process once (a marker file remembers
+    it), 'nan' makes the actor loss NaN (every time: a real divergence repeats on resume)."""
+    from trainables import trainable as tr
+
+    what, at = plan.get(tr.trial_name(cfg), (None, 0))
+    step, losses = tr.Trial.train_step, tr.Trial._losses
+    marker = os.path.join(marker_dir, tr.trial_name(cfg))
+
+    def train_step(self):
+        if what == "kill" and self.iteration + 1 == at and not os.path.exists(marker):
+            open(marker, "w").close()
+            os.kill(os.getpid(), signal.SIGKILL)
+        return step(self)
+
+    def nan_losses(self, ro, batch):
+        actor, value = losses(self, ro, batch)
+        return (actor * float("nan"), value) if self.iteration + 1 == at else (actor, value)
+
+    tr.Trial.train_step = train_step
+    if what == "nan":
+        tr.Trial._losses = nan_losses
+    try:
+        return tr.run_trial(cfg, sink, state=state, sender_init=sender_init, dataset=dataset)
+    finally:
+        tr.Trial.train_step, tr.Trial._losses = step, losses
+
+
+@pytest.mark.slow
+def test_killed_worker_is_retried_and_a_diverged_trial_fails_alone(
+    tmp_path, toy_dataset, reference, capsys
+):
+    path = grid_file(tmp_path, "faults", tmp_path / "results", toy_dataset, max_failures=1)
+    (tmp_path / "markers").mkdir()
+    plan = {"complete_s0_g0.85": ("kill", 5), "complete_s1_g0.85": ("nan", 5)}
+    run = functools.partial(faulty_run_trial, plan=plan, marker_dir=str(tmp_path / "markers"))
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    try:
+        assert launch_mod.launch(str(path), _run_trial=run) == 1
+    finally:
+        ray.cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    out = capsys.readouterr().out
+    assert (tmp_path / "markers" / "complete_s0_g0.85").exists()  # the worker did die
+    assert "complete_s0_g0.85 RETRYING from its last checkpoint" in out, out
+    assert "summary: 1/2 trials finished" in out, out
+    diverged = (
+        "trainables.trainable.TrainingDiverged: actor_loss is nan at iteration 5 "
+        "(complete_s1_g0.85): lower lr or check the data"
+    )
+    assert f"complete_s1_g0.85 FAILED: {diverged}" in out, out
+    summary = dict(ln.split(maxsplit=1) for ln in out.split("summary: ")[1].splitlines()[1:])
+    assert summary["complete_s0_g0.85"].startswith("DONE       iter      15")
+    assert summary["complete_s1_g0.85"].startswith("FAILED")
+    assert summary["complete_s1_g0.85"].endswith(f"error: {diverged}")
+
+    exp = tmp_path / "results" / "faults"
+    m = metrics(exp)
+    # The killed trial: resumed from iteration 3, rows 4.. written again, once each. The
+    # diverged one: its rows up to the failure are kept (1..4), whatever the retries did.
+    assert_rows(m, {"complete_s0_g0.85": ITERS, "complete_s1_g0.85": 4})
+    ref_m, _ = reference
+    assert_same(
+        m,
+        ref_m[(ref_m["trial"] == "complete_s0_g0.85") | (ref_m["iteration"] <= 4)].reset_index(
+            drop=True
+        ),
+    )
+
+
+# ------------------------------------------------------------------ 4. damaged files
+
+
+def _tune_checkpoint(trial_dir: Path, index: int, iteration: int, state: bytes) -> Path:
+    import hashlib
+
+    d = trial_dir / f"checkpoint_{index:06d}"
+    d.mkdir(parents=True)
+    (d / launch_mod.STATE_FILE).write_bytes(state)
+    meta = {"iteration": iteration, "sha256": hashlib.sha256(state).hexdigest()}
+    (d / launch_mod.STATE_META).write_text(json.dumps(meta))
+    return d
+
+
+def test_tune_checkpoint_fallback_past_damaged_ones(tmp_path):
+    fs = pafs.LocalFileSystem()
+    trial = tmp_path / "complete_s0_g0.85"
+    for i, it in enumerate((3, 6, 9)):
+        newest = _tune_checkpoint(trial, i, it, f"state{it}".encode())
+    assert launch_mod.tune_state(fs, str(newest)) == b"state9"
+    assert launch_mod.tune_state(fs, str(trial / "checkpoint_000001")) == b"state6"
+    (newest / "state.pt").write_bytes(b"sta")  # truncated
+    with pytest.warns(StorageWarning, match="damaged checkpoint .*checkpoint_000002"):
+        assert launch_mod.tune_state(fs, str(newest)) == b"state6"
+    (trial / "checkpoint_000001" / "state.json").write_text('{"iter')  # truncated metadata
+    with pytest.warns(StorageWarning) as caught:
+        assert launch_mod.tune_state(fs, str(newest)) == b"state3"
+    said = [str(w.message) for w in caught]
+    assert "damaged checkpoint" in said[0] and "checkpoint_000002" in said[0]
+    assert "unreadable checkpoint" in said[1] and "checkpoint_000001" in said[1]
+    # A damaged metrics part from iteration 4 on: resume from a checkpoint before it.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StorageWarning)
+        assert launch_mod.tune_state(fs, str(newest), before=4) == b"state3"
+        assert launch_mod.tune_state(fs, str(newest), before=3) is None  # from the start
+
+
+@pytest.mark.slow
+def test_trial_out_resumes_before_a_truncated_part_and_rewrites_its_rows(
+    tmp_path, toy_dataset, reference, capsys
+):
+    out = tmp_path / "exp"
+    t = "complete_s0_g0.85"
+    argv = [
+        "trial",
+        "--setting",
+        "complete",
+        "--seed",
+        "0",
+        "--gamma",
+        "0.85",
+        "--out",
+        str(out),
+        "--dataset",
+        str(toy_dataset),
+    ]
+    for k, v in REAL.items():
+        argv += ["--set", f"{k}={v}"]
+    assert main(argv) == 0
+    # A crash on a filesystem without atomic rename: the last part truncated. The resume
+    # starts from the newest checkpoint before it (iteration 12) and writes rows 13..15 again.
+    part = out / "metrics" / f"{t}__0000013-0000015.parquet"
+    part.write_bytes(part.read_bytes()[:60])
+    with pytest.warns(StorageWarning, match="resuming before iteration 13"):
+        assert first_unreadable(str(out), t) == 13
+    with pytest.warns(StorageWarning, match="resuming before iteration 13"):
+        assert main(argv) == 0
+    assert f"{t}: resuming" in capsys.readouterr().out
+    m = metrics(out)
+    assert_rows(m, {t: ITERS})
+    ref_m, ref_e = reference
+    assert_same(m, ref_m[ref_m["trial"] == t].reset_index(drop=True))
+    assert_same(evals(out), ref_e[ref_e["trial"] == t].reset_index(drop=True))
+
+
+# ------------------------------------------------------------------ bad input, refused early
+
+
+BAD = [
+    # (grid keys, overrides on top of TINY, message)
+    ({}, {"iterations": -5}, "iterations must be a positive integer, got -5"),
+    (
+        {},
+        {"batch_size": 7},
+        "batch_size 7 is larger than the seen split (3 train_classes x 2 "
+        "seen_per_class = 6 images): use batch_size <= 6",
+    ),
+    (
+        {"dataset": "TOY"},
+        {"unseen_classes": 4},
+        "has 6 classes, the splits need 7: set train_classes/unseen_classes smaller",
+    ),
+    (
+        {"dataset": "TOY"},
+        {"seen_per_class": 3},
+        "has 4 images, the splits need 5: set seen_per_class/unseen_per_class smaller",
+    ),
+    (
+        {"resources": {"cpu": 64, "gpu": 0}},
+        {},
+        "no node has 64 CPUs; the cluster's largest node has 2: lower resources.cpu",
+    ),
+]
+
+
+@pytest.mark.parametrize("keys,over,message", BAD, ids=[m[:28] for *_, m in BAD])
+def test_bad_input_is_one_line_exit_2_before_any_trial(
+    write_grid, tmp_path, toy_dataset, capsys, keys, over, message
+):
+    keys = {k: (str(toy_dataset) if v == "TOY" else v) for k, v in keys.items()}
+    path = write_grid(overrides={**TINY, **over}, **keys)
+    assert main(["launch", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1, err
+    assert message in err, err
+    assert "Traceback" not in err
+    results = tmp_path / "results"
+    assert not results.exists() or not any(results.iterdir())  # nothing written
+
+
+def test_trial_command_refuses_unwritable_out_and_unfillable_batch(tmp_path, capsys):
+    (tmp_path / "file").write_text("")
+    base = ["trial", "--setting", "complete", "--seed", "0", "--gamma", "0.85"]
+    assert main([*base, "--out", str(tmp_path / "file" / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: storage {tmp_path}/file/out is not writable: "), err
+    assert err.count("\n") == 1
+    sets = ["--set", "train_classes=3", "--set", "seen_per_class=2", "--set", "batch_size=8"]
+    assert main([*base, *sets, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "batch_size 8 is larger than the seen split" in err and err.count("\n") == 1
+    assert not (tmp_path / "out").exists()
