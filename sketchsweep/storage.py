@@ -25,6 +25,8 @@ import pyarrow.compute as pc
 import pyarrow.fs as pafs
 import pyarrow.parquet as pq
 
+from trainables.columns import METRIC_COLUMNS
+
 KEYS = [
     ("trial", pa.string()),
     ("setting", pa.string()),
@@ -32,21 +34,7 @@ KEYS = [
     ("gamma", pa.float64()),
     ("iteration", pa.int64()),
 ]
-METRIC_VALUES = [
-    "train_acc",
-    "train_steps",
-    "val_acc",
-    "val_steps",
-    "val_acc_1",
-    "val_acc_3",
-    "val_acc_5",
-    "val_acc_7",
-    "actor_loss",
-    "value_loss",
-    "lr_sender",
-    "lr_receiver",
-    "iter_time_s",
-]
+METRIC_VALUES = list(METRIC_COLUMNS)
 METRICS_SCHEMA = pa.schema(KEYS + [(n, pa.float64()) for n in METRIC_VALUES])
 EVALS_SCHEMA = pa.schema(
     KEYS

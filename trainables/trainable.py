@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from trainables.agents import build_agents, features, to_tensor_images
+from trainables.columns import METRIC_COLUMNS
 from trainables.config import TrialConfig
 from trainables.game import Batch, Rollout, rollout
 from trainables.surrogate import reinforce_cumulative, reinforce_final, surrogate_losses
@@ -310,21 +311,6 @@ class Trial:
         self.iteration = int(st["iteration"])
 
 
-METRIC_COLUMNS = (
-    "train_acc",
-    "train_steps",
-    "val_acc",
-    "val_steps",
-    "val_acc_1",
-    "val_acc_3",
-    "val_acc_5",
-    "val_acc_7",
-    "actor_loss",
-    "value_loss",
-    "lr_sender",
-    "lr_receiver",
-    "iter_time_s",
-)
 
 
 def _ident(cfg: TrialConfig) -> dict[str, Any]:

@@ -1,0 +1,17 @@
+"""The per-iteration metric columns a trial reports (docs/layout.md); no torch import."""
+
+METRIC_COLUMNS = (
+    "train_acc",
+    "train_steps",
+    "val_acc",
+    "val_steps",
+    "val_acc_1",
+    "val_acc_3",
+    "val_acc_5",
+    "val_acc_7",
+    "actor_loss",
+    "value_loss",
+    "lr_sender",
+    "lr_receiver",
+    "iter_time_s",
+)
