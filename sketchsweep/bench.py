@@ -303,16 +303,6 @@ def allpairs_stroke_maps(strokes, size: int, sigma: float, samples: int):
     return (1.0 - torch.exp(-3.0 * dens)).view(-1, size, size)
 
 
-def composite(canvas, strokes, maps_fn, size: int, sigma: float, samples: int):
-    """C <- C (1 - s) + s per stroke, as Renderer does: canvas [B,1,H,W], strokes [B,S,6]."""
-    b, n, _ = strokes.shape
-    maps = maps_fn(strokes.reshape(b * n, 6), size, sigma, samples).view(b, n, size, size)
-    out = canvas[:, 0]
-    for i in range(n):
-        out = out * (1 - maps[:, i]) + maps[:, i]
-    return out[:, None]
-
-
 def straightforward_step(trial, images) -> dict[str, float]:
     """One iteration like Trial.train_step, computed the way the reference code does it.
 
@@ -362,6 +352,7 @@ def _straightforward_rollout(trial, batch, ctx_img, snd_img, with_values: bool):
     from torch.func import functional_call
 
     from trainables.game import Rollout
+    from trainables.render import composite
     from trainables.sender import coord_planes, explore, sender_planes
 
     a, cfg, dev = trial.agents, trial.cfg, trial.device
@@ -436,7 +427,7 @@ def bench_renderer(trial, repeats: int) -> dict[str, float]:
     """Our Renderer vs all-pairs composites of the same strokes, forward + backward."""
     import torch
 
-    from trainables.render import naive_stroke_maps
+    from trainables.render import composite, naive_stroke_maps
 
     r, dev, cfg = trial.agents.renderer, trial.device, trial.cfg
     g = torch.Generator(dev).manual_seed(0)

@@ -8,7 +8,11 @@ is the product of two 1-D ones, so the sum over samples is one batched matrix pr
     I[h, w] = sum_k  wgt_k * gy_k(h) * gx_k(w)  =  (Gy * wgt) @ Gx^T      [H, K] @ [K, W]
 
 Cost: pixels x strokes x samples, nothing else. Strokes are composited in order, white on a
-black canvas: C <- C * (1 - s) + s.
+black canvas: C <- C * (1 - s) + s. With s = 1 - exp(-3 D) (D a stroke's density), that is
+1 - C <- (1 - C) exp(-3 D): compositing S strokes in order multiplies 1 - C by
+exp(-3 sum_i D_i), and the sum of the S densities is a single matrix product over all
+S x K samples. So one call renders a whole batch's strokes with one bmm and one exp per pixel,
+the same numbers as the stroke-by-stroke loop up to rounding (tests check it).
 """
 
 from __future__ import annotations
@@ -35,16 +39,37 @@ def _arc_weights(points: torch.Tensor) -> torch.Tensor:
     return 0.5 * (torch.cat([seg, pad], -1) + torch.cat([pad, seg], -1))
 
 
+# Soft saturation: a centre line (density ~1) is ~0.95 white, overlaps stay below 1.
+SATURATION = 3.0
+
+
+def density(strokes: torch.Tensor, size: int, sigma: float, samples: int) -> torch.Tensor:
+    """strokes: [N, M, 6] -> summed density of each row's M strokes, [N, size, size]."""
+    n, m, _ = strokes.shape
+    pts = bezier_points(strokes, samples) * (size - 1)  # [N, M, K, 2] pixels
+    wgt = _arc_weights(pts) / (sigma * math.sqrt(2 * math.pi))  # [N, M, K]
+    pts, wgt = pts.reshape(n, m * samples, 2), wgt.reshape(n, 1, m * samples)
+    grid = torch.arange(size, device=strokes.device, dtype=strokes.dtype)[None, :, None]
+    gx = _gauss(grid - pts[:, None, :, 0], sigma)  # [N, W, MK]
+    gy = _gauss(grid - pts[:, None, :, 1], sigma)  # [N, H, MK]
+    return torch.bmm(gy * wgt, gx.transpose(1, 2))  # [N, H, W]
+
+
+# Beyond 6.3 sigma (exp(-20) = 2e-9) the 1-D profile is set to 0: the products of far tails
+# would otherwise be subnormal floats, which x86 CPUs handle many times slower: this made
+# the renderer's forward + backward ~3x faster on this project's CPU.
+TAIL = 20.0
+
+
+def _gauss(d: torch.Tensor, sigma: float) -> torch.Tensor:
+    q = d.square() / (2 * sigma**2)
+    # clamped first: exp of a large negative number is itself slow where it underflows
+    return torch.exp(-q.clamp_max(TAIL)).masked_fill(q > TAIL, 0.0)
+
+
 def stroke_maps(strokes: torch.Tensor, size: int, sigma: float, samples: int) -> torch.Tensor:
-    """strokes: [N, 6] -> intensity maps [N, size, size] in [0, 1)."""
-    pts = bezier_points(strokes, samples) * (size - 1)  # [N, K, 2] pixels
-    wgt = _arc_weights(pts) / (sigma * math.sqrt(2 * math.pi))  # [N, K]
-    grid = torch.arange(size, device=strokes.device, dtype=strokes.dtype)  # [P]
-    gx = torch.exp(-((grid[None, :, None] - pts[:, None, :, 0]) ** 2) / (2 * sigma**2))  # [N, W, K]
-    gy = torch.exp(-((grid[None, :, None] - pts[:, None, :, 1]) ** 2) / (2 * sigma**2))  # [N, H, K]
-    dens = torch.bmm(gy * wgt[:, None, :], gx.transpose(1, 2))  # [N, H, W]
-    # Soft saturation: a centre line (density ~1) is ~0.95 white, overlaps stay below 1.
-    return 1.0 - torch.exp(-3.0 * dens)
+    """strokes: [N, 6] -> intensity maps [N, size, size] in [0, 1), one per stroke."""
+    return 1.0 - torch.exp(-SATURATION * density(strokes[:, None], size, sigma, samples))
 
 
 def stroke_sigma(canvas_size: int, line_width: float) -> float:
@@ -60,16 +85,22 @@ class Renderer:
         self.sigma = stroke_sigma(size, line_width)
 
     def __call__(self, canvas: torch.Tensor, strokes: torch.Tensor) -> torch.Tensor:
-        b, n, _ = strokes.shape
-        maps = stroke_maps(
-            strokes.reshape(b * n, STROKE_PARAMS), self.size, self.sigma, self.samples
-        )
-        maps = maps.view(b, n, self.size, self.size)
-        out = canvas[:, 0]
-        for i in range(n):  # per-stroke compositing, in drawing order
-            s = maps[:, i]
-            out = out * (1 - s) + s
-        return out[:, None]
+        dens = density(strokes, self.size, self.sigma, self.samples)  # [B, H, W]
+        return 1.0 - (1.0 - canvas) * torch.exp(-SATURATION * dens)[:, None]
+
+
+
+def composite(canvas, strokes, maps_fn=None, size=None, sigma=None, samples=None):
+    """The composite stroke by stroke, C <- C (1 - s) + s in drawing order, with the stroke
+    maps of ``maps_fn`` (default ``stroke_maps``): canvas [B, 1, H, W], strokes [B, S, 6].
+    What ``Renderer`` computes in closed form; tests and the benchmark compare the two."""
+    b, n, _ = strokes.shape
+    maps = (maps_fn or stroke_maps)(strokes.reshape(b * n, STROKE_PARAMS), size, sigma, samples)
+    maps = maps.view(b, n, size, size)
+    out = canvas[:, 0]
+    for i in range(n):
+        out = out * (1 - maps[:, i]) + maps[:, i]
+    return out[:, None]
 
 
 def naive_stroke_maps(strokes: torch.Tensor, size: int, sigma: float, samples: int) -> torch.Tensor:

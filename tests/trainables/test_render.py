@@ -1,6 +1,6 @@
 import torch
 
-from trainables.render import Renderer, naive_stroke_maps, stroke_maps
+from trainables.render import Renderer, composite, naive_stroke_maps, stroke_maps
 
 
 def test_straight_stroke_draws_its_line():
@@ -38,3 +38,26 @@ def test_gradient_finite_differences():
     torch.manual_seed(1)
     strokes = torch.rand(2, 6, dtype=torch.float64).mul(0.6).add(0.2).requires_grad_(True)
     assert torch.autograd.gradcheck(lambda s: stroke_maps(s, 12, 1.0, 10), (strokes,), atol=1e-5)
+
+
+def test_closed_form_equals_stroke_by_stroke_compositing():
+    """Renderer's exp(-3 sum D) composite is the loop C <- C (1 - s) + s, values and grads."""
+    torch.manual_seed(2)
+    r = Renderer(24, 1.5, 12)
+    canvas = torch.rand(3, 1, 24, 24, dtype=torch.float64)
+    strokes = torch.rand(3, 5, 6, dtype=torch.float64, requires_grad=True)
+    fast = r(canvas, strokes)
+    loop = composite(canvas, strokes, None, r.size, r.sigma, r.samples)
+    assert torch.allclose(fast, loop, atol=1e-12)
+    w = torch.rand_like(fast)
+    g_fast, = torch.autograd.grad((fast * w).sum(), strokes)
+    g_loop, = torch.autograd.grad((loop * w).sum(), strokes)
+    assert torch.allclose(g_fast, g_loop, atol=1e-10)
+
+
+def test_renderer_gradient_finite_differences():
+    torch.manual_seed(3)
+    r = Renderer(12, 1.5, 8)
+    canvas = torch.rand(1, 1, 12, 12, dtype=torch.float64)
+    strokes = torch.rand(1, 3, 6, dtype=torch.float64).mul(0.6).add(0.2).requires_grad_(True)
+    assert torch.autograd.gradcheck(lambda s: r(canvas, s), (strokes,), atol=1e-5)
