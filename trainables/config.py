@@ -81,6 +81,10 @@ class AgentConfig:
     """Sender pretraining iterations (to draw the line drawing stroke by stroke)."""
     pretrain_batch: int = 32
     """Sender pretraining batch size."""
+    pretrain_weights: str = "mean"
+    """How pretraining weights the canvas distances d_1..d_T of the T steps: ``mean`` (ours:
+    every step's canvas alike) or ``discounted`` (Learning to Paint's return of the per-step
+    improvements, discount 0.95, which puts 0.74 of the weight on the final canvas)."""
 
 
 @dataclass(frozen=True)
@@ -263,6 +267,9 @@ def validate(cfg: TrialConfig) -> None:
             raise ConfigError(f"{name} must be a positive integer, got {v}")
     if o.warmup < 0:
         raise ConfigError(f"warmup must be >= 0, got {o.warmup}")
+    if cfg.agent.pretrain_weights not in ("mean", "discounted"):
+        raise ConfigError(
+            f"pretrain_weights {cfg.agent.pretrain_weights!r}: use mean or discounted")
     if cfg.agent.canvas_size < 16:
         raise ConfigError(f"canvas_size must be at least 16, got {cfg.agent.canvas_size}")
     if cfg.data.sketch not in ("auto", "dataset", "xdog", "canny"):

@@ -1,9 +1,10 @@
 """Pretraining g_S to draw (SPEC section 2): reproduce the target line drawing stroke by stroke.
 
-Over T steps the sender adds strokes to a blank canvas; the loss after every step is the
-pixel distance between canvas and line drawing, at full resolution and blurred (the blur
-gives a stroke a gradient towards lines it does not yet touch), back-propagated through the
-differentiable renderer. Pretrained senders are cached by content: dataset, canvas and sender
+Over T steps the sender adds strokes to a blank canvas. The distance d_t between canvas and
+line drawing after step t is a soft Dice at full resolution and blurred (the blur gives a
+stroke a gradient towards lines it does not yet touch); the loss, back-propagated through the
+differentiable renderer, is the mean of d_1..d_T (``pretrain_weights=mean``) or Learning to
+Paint's discounted return of the per-step improvements d_(t-1) - d_t (``discounted``). Pretrained senders are cached by content: dataset, canvas and sender
 config; a file lock keeps two writers apart.
 """
 
@@ -32,6 +33,7 @@ KEY_FIELDS = (
     "curve_samples",
     "pretrain_iterations",
     "pretrain_batch",
+    "pretrain_weights",
     "sketch",
 )
 
@@ -85,6 +87,22 @@ def draw_loss(canvas: torch.Tensor, targets: list[torch.Tensor]) -> torch.Tensor
     return sum(_dice(v, t) for v, t in zip(views, targets)) / len(views)
 
 
+L2P_DISCOUNT = 0.95
+
+
+def step_weights(steps: int, kind: str) -> list[float]:
+    """Weights of d_1..d_T in the pretraining loss; they sum to 1.
+
+    ``mean``: 1/T each. ``discounted``: the negated return sum_t g^(t-1) (d_(t-1) - d_t) of
+    Learning to Paint (d_0, the empty canvas, is a constant), which weights step t < T by
+    (1 - g) g^(t-1) and the final canvas by g^(T-1).
+    """
+    if kind == "mean":
+        return [1 / steps] * steps
+    g = L2P_DISCOUNT
+    return [(1 - g) * g ** (t - 1) for t in range(1, steps)] + [g ** (steps - 1)]
+
+
 def draw(
     sender, renderer, sketch: torch.Tensor, steps: int, grad: bool = False
 ) -> list[torch.Tensor]:
@@ -107,20 +125,26 @@ def reconstruction(
 
     ``l2``: mean squared pixel error. ``f1``: stroke pixels (> 0.5) within ``tol`` px of a target
     line (precision) and target line pixels within ``tol`` px of a stroke (recall).
+    ``recall_by_step``: the recall after each step, how the drawing grows over the T steps.
     """
-    canvas = draw(sender, renderer, sketches, steps)[-1]
+    canvases = draw(sender, renderer, sketches, steps)
+    canvas = canvases[-1]
+    scores = _match(canvas, sketches, tol)
+    return {
+        "l2": F.mse_loss(canvas, sketches).item(),
+        **scores,
+        "recall_by_step": [round(_match(c, sketches, tol)["recall"], 4) for c in canvases],
+    }
+
+
+def _match(canvas: torch.Tensor, sketches: torch.Tensor, tol: int) -> dict[str, float]:
     pred, tgt = canvas > 0.5, sketches > 0.5
     k = 2 * tol + 1
     near = lambda m: F.max_pool2d(m.float(), k, 1, tol) > 0  # noqa: E731
     prec = (pred & near(tgt)).sum() / pred.sum().clamp_min(1)
     rec = (tgt & near(pred)).sum() / tgt.sum().clamp_min(1)
     f1 = 2 * prec * rec / (prec + rec).clamp_min(1e-8)
-    return {
-        "l2": F.mse_loss(canvas, sketches).item(),
-        "precision": prec.item(),
-        "recall": rec.item(),
-        "f1": f1.item(),
-    }
+    return {"precision": prec.item(), "recall": rec.item(), "f1": f1.item()}
 
 
 def _sketch_tensor(split, device) -> torch.Tensor:
@@ -141,6 +165,7 @@ def pretrain(cfg: TrialConfig, dataset=None, progress: bool = False, device: str
     report = {"untrained": reconstruction(sender, renderer, held, steps)}
     opt = torch.optim.Adam(sender.parameters(), lr=1e-3)
     n_it = cfg.agent.pretrain_iterations
+    weights = step_weights(steps, cfg.agent.pretrain_weights)
     bar = _bar(n_it, progress)
     for i in range(n_it):
         idx = torch.randint(0, len(train), (cfg.agent.pretrain_batch,), generator=gen)
@@ -151,7 +176,7 @@ def pretrain(cfg: TrialConfig, dataset=None, progress: bool = False, device: str
             g["lr"] = 1e-3 * 0.5 * (1 + np.cos(np.pi * i / n_it))
         canvases = draw(sender, renderer, x, steps, grad=True)
         targets = blurred_targets(x)
-        loss = sum(draw_loss(c, targets) for c in canvases) / steps
+        loss = sum(w * draw_loss(c, targets) for w, c in zip(weights, canvases))
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -225,7 +250,11 @@ def _print_cached_report(path: Path) -> None:
 
 def format_report(report: dict) -> str:
     u, p = report["untrained"], report["pretrained"]
-    return (
+    line = (
         "held-out reconstruction (unseen-instance line drawings): "
         f"untrained f1 {u['f1']:.3f} l2 {u['l2']:.4f} -> pretrained f1 {p['f1']:.3f} l2 {p['l2']:.4f}"
     )
+    if "recall_by_step" in p:
+        line += "\nrecall of the lines after each step: " + " ".join(
+            f"{r:.2f}" for r in p["recall_by_step"])
+    return line

@@ -1,0 +1,33 @@
+import pytest
+
+from tests.toydata import toy_overrides
+from trainables.config import ConfigError, make_config
+from trainables.pretrain import pretrain, step_weights
+
+
+def test_step_weights_by_hand():
+    assert step_weights(4, "mean") == [0.25] * 4
+    # Learning to Paint: -(sum_t 0.95^(t-1) (d_(t-1) - d_t)) = const + 0.05 d1 + 0.0475 d2 + 0.9025 d3
+    assert step_weights(3, "discounted") == pytest.approx([0.05, 0.0475, 0.9025])
+    assert sum(step_weights(7, "discounted")) == pytest.approx(1.0)
+
+
+def test_unknown_weighting_is_refused():
+    with pytest.raises(ConfigError, match="pretrain_weights"):
+        make_config("quick", pretrain_weights="last")
+
+
+@pytest.mark.parametrize("weights", ["mean", "discounted"])
+def test_pretraining_improves_reconstruction(toy_dataset, weights):
+    cfg = make_config("quick", **toy_overrides(toy_dataset, pretrain_iterations=60,
+                                               pretrain_weights=weights))
+    _, report = pretrain(cfg)
+    before, after = report["untrained"], report["pretrained"]
+    # (at 32 px a 2 px tolerance makes F1 easy for random strokes: the pixel error tells)
+    assert after["l2"] < 0.6 * before["l2"], report
+    assert after["precision"] > before["precision"], report
+    steps = after["recall_by_step"]
+    assert len(steps) == cfg.game.max_steps
+    # strokes only ever add white: the lines covered can only grow step by step
+    assert all(b >= a for a, b in zip(steps, steps[1:]))
+    assert steps[-1] == pytest.approx(after["recall"], abs=1e-4)
