@@ -31,19 +31,21 @@ def features(embed, images: torch.Tensor, chunk: int = 128) -> torch.Tensor:
 
 
 class Embed:
-    """f_R on canvases: [B, 1, H, W] -> [B, D], channels_last (faster on CPU and GPU), and
-    bf16 autocast on CUDA when ``fast``."""
+    """f_R on canvases: [B, 1, H, W] -> [B, D] float32, channels_last (faster on CPU and GPU).
 
-    def __init__(self, backbone: torch.nn.Module, fast: bool):
+    ``autocast``: run the backbone under bf16 autocast on the input's device (what
+    ``build_agents`` sets on CUDA when ``cfg.fast``); tests run the same path on CPU."""
+
+    def __init__(self, backbone: torch.nn.Module, autocast: bool):
         self.backbone = backbone
-        self.fast = fast
+        self.autocast = autocast
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
         if x.shape[1] == 1:
             x = x.expand(-1, 3, -1, -1)
         x = x.contiguous(memory_format=torch.channels_last)
-        if self.fast and x.is_cuda:
-            with torch.autocast("cuda", dtype=torch.bfloat16):
+        if self.autocast:
+            with torch.autocast(x.device.type, dtype=torch.bfloat16):
                 return self.backbone(x).float()
         return self.backbone(x)
 
@@ -81,14 +83,21 @@ def make_sender(cfg: TrialConfig) -> Sender:
 
 
 def build_agents(
-    cfg: TrialConfig, device: torch.device, backbone: torch.nn.Module | None = None
+    cfg: TrialConfig,
+    device: torch.device,
+    backbone: torch.nn.Module | None = None,
+    autocast: bool | None = None,
 ) -> Agents:
+    """The four agents on ``device``. ``autocast`` (bf16 f_R) defaults to ``cfg.fast`` on
+    CUDA and off on CPU, where bf16 is slower; tests turn it on for CPU to check the path."""
     from trainables.backbones import load_backbone
 
     if backbone is None:
         backbone = load_backbone(cfg.agent.backbone, cfg.agent.backbone_weights)
     backbone = fold_batchnorm(backbone).to(device).eval()
-    fast = cfg.fast and device.type == "cuda"
+    backbone.recompute = cfg.agent.backbone_recompute
+    if autocast is None:
+        autocast = cfg.fast and device.type == "cuda"
     backbone = backbone.to(memory_format=torch.channels_last)
     dim = backbone.feature_dim
     a = cfg.agent
@@ -97,7 +106,7 @@ def build_agents(
         Receiver(dim, a.embed_dim),
         ValueNet(dim, a.embed_dim),
         make_renderer(cfg),
-        Embed(backbone, fast),
+        Embed(backbone, autocast),
     )
     agents.backbone = backbone  # registered as a submodule only to move with .to()
     return agents.to(device)

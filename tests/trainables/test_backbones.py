@@ -110,3 +110,40 @@ def test_random_vgg16_shapes():
     assert feats.shape == (1, 4096) and logits.shape == (1, 1000)
     assert (feats >= 0).all()  # fc7 after its ReLU
     assert not any(p.requires_grad for p in net.parameters())
+
+
+def _saved_bytes(fn, net) -> int:
+    """Bytes of the activations autograd stores for backward (weights and repeats not counted)."""
+    weights = {p.untyped_storage().data_ptr() for p in [*net.parameters(), *net.buffers()]}
+    seen = {}
+
+    def pack(t):
+        ptr = t.untyped_storage().data_ptr()
+        if ptr not in weights:
+            seen[ptr] = t.untyped_storage().nbytes()
+        return t
+
+    with torch.autograd.graph.saved_tensors_hooks(pack, lambda t: t):
+        out = fn()
+    return sum(seen.values()), out
+
+
+@pytest.mark.parametrize("name,k", [("efficientnet_lite0", 5), ("vgg16", 10)])
+def test_recompute_stores_less_and_gives_the_same_gradients(name, k):
+    from trainables.backbones import random_backbone
+
+    torch.manual_seed(0)
+    net = random_backbone(name).eval()
+    size = 64 if name == "efficientnet_lite0" else 32
+    x0 = torch.rand(2, 1, size, size)
+    grads, saved = {}, {}
+    for r in (0, k):
+        net.recompute = r
+        x = x0.clone().requires_grad_(True)
+        saved[r], out = _saved_bytes(lambda x=x: net(x), net)
+        out.square().sum().backward()
+        grads[r] = (out.detach(), x.grad)
+    assert torch.equal(grads[0][0], grads[k][0]) and torch.equal(grads[0][1], grads[k][1])
+    assert saved[k] < 0.6 * saved[0], saved
+    with torch.no_grad():  # no graph, nothing to recompute: the plain path
+        assert torch.equal(net(x0), grads[0][0])
