@@ -16,8 +16,8 @@ idle_timeout_minutes: 10
 
 docker:
   # rayproject/ray:<ray version>-py<python>-<cpu|gpu>: the same Ray and Python as the driver.
-  head_image: rayproject/ray:2.60.0-py311-cpu
-  worker_image: rayproject/ray:2.60.0-py311-gpu
+  head_image: rayproject/ray:2.60.1-py311-cpu
+  worker_image: rayproject/ray:2.60.1-py311-gpu
   container_name: ray_container
   pull_before_run: true
   run_options:
