@@ -1,16 +1,17 @@
 #!/bin/bash
-# Sweep efficiency (issue 6): two quick complete trials launched together on two cores,
-# against the same two run one after the other with `sketchsweep trial`.
-# Usage: bash scripts/sweep_efficiency.sh [WORKDIR]   (default: ./sweep_efficiency)
+# Sweep efficiency (issue 6): two quick trials (seeds 0 and 1 of SETTING, default complete)
+# launched together on two cores, against the same two one after the other with `sketchsweep trial`.
+# Usage: [SETTING=complete] bash scripts/sweep_efficiency.sh [WORKDIR]   (default: ./sweep_efficiency)
 # Prints the wall clocks and the ratio; /usr/bin/time -v logs (peak RSS) land in WORKDIR.
 set -euo pipefail
 work=${1:-sweep_efficiency}
+setting=${SETTING:-complete}
 mkdir -p "$work"
 cd "$work"
-cat > pair.yaml <<'YAML'
+cat > pair.yaml <<YAML
 name: pair
 storage: results
-settings: [complete]
+settings: [$setting]
 seeds: [0, 1]
 gammas: [0.85]
 preset: quick
@@ -23,7 +24,7 @@ t0=$(date +%s)
 /usr/bin/time -v python -m sketchsweep launch pair.yaml > launch.log 2> launch.time
 t1=$(date +%s)
 for s in 0 1; do
-  /usr/bin/time -v python -m sketchsweep trial --setting complete --seed $s --gamma 0.85 \
+  /usr/bin/time -v python -m sketchsweep trial --setting "$setting" --seed $s --gamma 0.85 \
     --out results/seq_s$s > trial_s$s.log 2> trial_s$s.time
 done
 t2=$(date +%s)
