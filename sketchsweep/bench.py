@@ -291,7 +291,7 @@ def allpairs_stroke_maps(strokes, size: int, sigma: float, samples: int):
     """
     import torch
 
-    from trainables.render import _arc_weights, bezier_points
+    from trainables.render import SATURATION, _arc_weights, bezier_points
 
     pts = bezier_points(strokes, samples) * (size - 1)  # [N, K, 2]
     wgt = _arc_weights(pts) / (sigma * math.sqrt(2 * math.pi))  # [N, K]
@@ -300,7 +300,7 @@ def allpairs_stroke_maps(strokes, size: int, sigma: float, samples: int):
     pix = torch.stack([xx, yy], -1).view(1, -1, 1, 2)  # [1, P, 1, 2]
     d2 = (pix - pts[:, None]).pow(2).sum(-1)  # [N, P, K]
     dens = (torch.exp(-d2 / (2 * sigma**2)) * wgt[:, None]).sum(-1)  # [N, P]
-    return (1.0 - torch.exp(-3.0 * dens)).view(-1, size, size)
+    return (1.0 - torch.exp(-SATURATION * dens)).view(-1, size, size)
 
 
 def straightforward_step(trial, images) -> dict[str, float]:
@@ -369,7 +369,7 @@ def _straightforward_rollout(trial, batch, ctx_img, snd_img, with_values: bool):
         with torch.set_grad_enabled(grad):
             mu = a.sender(sender_planes(canvas, batch.sketch, t, steps, coords))
             strokes = explore(mu, cfg.agent.sender_noise, gen)
-            nxt = composite(canvas, strokes, allpairs_stroke_maps, r.size, r.sigma, r.samples)
+            nxt = composite(canvas, strokes, r.size, r.sigma, r.samples, allpairs_stroke_maps)
         with torch.no_grad():  # the receiver's f_R: context images and C_t, every step
             ctx_f = a.embed(ctx_img.flatten(0, 1)).view(b, m, -1)
             prev_f = a.embed(canvas)
@@ -443,8 +443,8 @@ def bench_renderer(trial, repeats: int) -> dict[str, float]:
         return out.detach()
 
     ours = lambda c, x: r(c, x)  # noqa: E731
-    allpairs = lambda c, x: composite(c, x, allpairs_stroke_maps, r.size, r.sigma, r.samples)  # noqa: E731
-    segments = lambda c, x: composite(c, x, naive_stroke_maps, r.size, r.sigma, r.samples)  # noqa: E731
+    allpairs = lambda c, x: composite(c, x, r.size, r.sigma, r.samples, allpairs_stroke_maps)  # noqa: E731
+    segments = lambda c, x: composite(c, x, r.size, r.sigma, r.samples, naive_stroke_maps)  # noqa: E731
     t = {
         k: _median_time(lambda f=f: run(f), dev, repeats)
         for k, f in (("ours", ours), ("allpairs", allpairs), ("segments", segments))

@@ -86,18 +86,16 @@ def build_agents(
     cfg: TrialConfig,
     device: torch.device,
     backbone: torch.nn.Module | None = None,
-    autocast: bool | None = None,
 ) -> Agents:
-    """The four agents on ``device``. ``autocast`` (bf16 f_R) defaults to ``cfg.fast`` on
-    CUDA and off on CPU, where bf16 is slower; tests turn it on for CPU to check the path."""
+    """The four agents on ``device``. f_R runs under bf16 autocast when ``cfg.fast`` on CUDA,
+    never on CPU, where bf16 is slower (tests switch ``Embed.autocast`` on to check it)."""
     from trainables.backbones import load_backbone
 
     if backbone is None:
         backbone = load_backbone(cfg.agent.backbone, cfg.agent.backbone_weights)
     backbone = fold_batchnorm(backbone).to(device).eval()
     backbone.recompute = cfg.agent.backbone_recompute
-    if autocast is None:
-        autocast = cfg.fast and device.type == "cuda"
+    autocast = cfg.fast and device.type == "cuda"
     backbone = backbone.to(memory_format=torch.channels_last)
     dim = backbone.feature_dim
     a = cfg.agent

@@ -4,8 +4,9 @@ Over T steps the sender adds strokes to a blank canvas. The distance d_t between
 line drawing after step t is a soft Dice at full resolution and blurred (the blur gives a
 stroke a gradient towards lines it does not yet touch); the loss, back-propagated through the
 differentiable renderer, is the mean of d_1..d_T (``pretrain_weights=mean``) or Learning to
-Paint's discounted return of the per-step improvements d_(t-1) - d_t (``discounted``). Pretrained senders are cached by content: dataset, canvas and sender
-config; a file lock keeps two writers apart.
+Paint's discounted return of the per-step improvements d_(t-1) - d_t (``discounted``).
+Pretrained senders are cached by content: dataset, canvas and sender config; a file lock
+keeps two writers apart.
 """
 
 from __future__ import annotations
@@ -128,12 +129,11 @@ def reconstruction(
     ``recall_by_step``: the recall after each step, how the drawing grows over the T steps.
     """
     canvases = draw(sender, renderer, sketches, steps)
-    canvas = canvases[-1]
-    scores = _match(canvas, sketches, tol)
+    by_step = [_match(c, sketches, tol) for c in canvases]
     return {
-        "l2": F.mse_loss(canvas, sketches).item(),
-        **scores,
-        "recall_by_step": [round(_match(c, sketches, tol)["recall"], 4) for c in canvases],
+        "l2": F.mse_loss(canvases[-1], sketches).item(),
+        **by_step[-1],
+        "recall_by_step": [round(m["recall"], 4) for m in by_step],
     }
 
 

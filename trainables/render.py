@@ -90,13 +90,12 @@ class Renderer:
         return 1.0 - (1.0 - canvas) * torch.exp(-SATURATION * dens)[:, None]
 
 
-
-def composite(canvas, strokes, maps_fn=None, size=None, sigma=None, samples=None):
+def composite(canvas, strokes, size: int, sigma: float, samples: int, maps_fn=stroke_maps):
     """The composite stroke by stroke, C <- C (1 - s) + s in drawing order, with the stroke
-    maps of ``maps_fn`` (default ``stroke_maps``): canvas [B, 1, H, W], strokes [B, S, 6].
+    maps of ``maps_fn``: canvas [B, 1, H, W], strokes [B, S, 6].
     What ``Renderer`` computes in closed form; tests and the benchmark compare the two."""
     b, n, _ = strokes.shape
-    maps = (maps_fn or stroke_maps)(strokes.reshape(b * n, STROKE_PARAMS), size, sigma, samples)
+    maps = maps_fn(strokes.reshape(b * n, STROKE_PARAMS), size, sigma, samples)
     maps = maps.view(b, n, size, size)
     out = canvas[:, 0]
     for i in range(n):

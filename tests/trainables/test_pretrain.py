@@ -1,6 +1,6 @@
 import pytest
+from toydata import toy_overrides
 
-from tests.toydata import toy_overrides
 from trainables.config import ConfigError, make_config
 from trainables.pretrain import pretrain, step_weights
 

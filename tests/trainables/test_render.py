@@ -47,7 +47,7 @@ def test_closed_form_equals_stroke_by_stroke_compositing():
     canvas = torch.rand(3, 1, 24, 24, dtype=torch.float64)
     strokes = torch.rand(3, 5, 6, dtype=torch.float64, requires_grad=True)
     fast = r(canvas, strokes)
-    loop = composite(canvas, strokes, None, r.size, r.sigma, r.samples)
+    loop = composite(canvas, strokes, r.size, r.sigma, r.samples)
     assert torch.allclose(fast, loop, atol=1e-12)
     w = torch.rand_like(fast)
     g_fast, = torch.autograd.grad((fast * w).sum(), strokes)
