@@ -94,7 +94,6 @@ def build_agents(
     if backbone is None:
         backbone = load_backbone(cfg.agent.backbone, cfg.agent.backbone_weights)
     backbone = fold_batchnorm(backbone).to(device).eval()
-    backbone.recompute = cfg.agent.backbone_recompute
     autocast = cfg.fast and device.type == "cuda"
     backbone = backbone.to(memory_format=torch.channels_last)
     dim = backbone.feature_dim

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import torch
 from torch import nn
-from torch.utils.checkpoint import checkpoint
 
 from trainables.errors import UserError
+from trainables.frozen import frozen_ops
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -48,7 +48,6 @@ class Backbone(nn.Module):
         self.body = body  # normalised [B, 3, H, W] -> [B, D]
         self.head = head  # [B, D] -> ImageNet logits [B, 1000]
         self.feature_dim = feature_dim
-        self.recompute = 0  # leading stages recomputed in backward (set from the config)
         self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1))
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1))
         self.requires_grad_(False)
@@ -67,14 +66,10 @@ class Backbone(nn.Module):
         if x.shape[1] == 1:
             x = x.expand(-1, 3, -1, -1)
         x = (x - self.mean.to(x.dtype)) / self.std.to(x.dtype)
-        if not (self.recompute and torch.is_grad_enabled() and x.requires_grad):
+        if not (torch.is_grad_enabled() and x.requires_grad):
             return self.body(x)
-        # Activation checkpointing: the first stages' activations (the largest, at the
-        # highest resolution) are recomputed in the backward pass instead of stored.
-        stages = self.body.stages()
-        k = min(self.recompute, len(stages))
-        x = checkpoint(_run, stages[:k], x, use_reentrant=False)
-        return _run(stages[k:], x)
+        with frozen_ops():  # the input gradient alone: ~12 % of autograd's stored activations
+            return self.body(x)
 
     def classify(self, x: torch.Tensor) -> torch.Tensor:
         """ImageNet logits [B, 1000] of images [B, 3, H, W] in [0, 1]."""
@@ -96,38 +91,20 @@ def random_backbone(name: str) -> Backbone:
 # ----------------------------------------------------------------------------- EfficientNet
 
 
-def _run(stages: list[Callable], x: torch.Tensor) -> torch.Tensor:
-    for stage in stages:
-        x = stage(x)
-    return x
-
-
 class _EfficientNetBody(nn.Module):
-    """EfficientNet-Lite trunk and global average pool: the 1280-d vector before ``_fc``."""
+    """EfficientNet-Lite trunk and global average pool: the 1280-d vector before ``_fc``
+    (``extract_features`` in eval mode, then the pool)."""
 
     def __init__(self, net: nn.Module):
         super().__init__()
         self.net = net
 
-    def stages(self) -> list[Callable]:
-        """The stem, the 16 blocks, the head and pool: ``extract_features`` in eval mode."""
-        n = self.net
-        return [
-            lambda x: n._swish(n._bn0(n._conv_stem(x))),
-            *n._blocks,
-            lambda x: n._avg_pooling(n._swish(n._bn1(n._conv_head(x)))).flatten(1),
-        ]
-
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return _run(self.stages(), x)  # [B, 1280]
-
-
-class _VGGBody(nn.Sequential):
-    """VGG16's conv layers, pool and fc6-fc7 (after fc7's ReLU): 4096-d."""
-
-    def stages(self) -> list[Callable]:
-        features, *rest = self
-        return [*features, *rest]
+        n = self.net
+        x = n._swish(n._bn0(n._conv_stem(x)))
+        for block in n._blocks:
+            x = block(x)
+        return n._avg_pooling(n._swish(n._bn1(n._conv_head(x)))).flatten(1)  # [B, 1280]
 
 
 def _efficientnet_lite0(weights: str, pretrained: bool) -> Backbone:
@@ -166,7 +143,7 @@ def _vgg16(weights: str, pretrained: bool) -> Backbone:
     else:
         net = vgg16(weights=None)
     # classifier = [fc6, ReLU, Dropout, fc7, ReLU, Dropout, fc8]: features = fc7 after its ReLU.
-    body = _VGGBody(net.features, net.avgpool, nn.Flatten(1), net.classifier[:5])
+    body = nn.Sequential(net.features, net.avgpool, nn.Flatten(1), net.classifier[:5])
     return Backbone("vgg16", body, net.classifier[5:], 4096)
 
 

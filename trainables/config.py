@@ -67,10 +67,6 @@ class AgentConfig:
     """Receiver's frozen f_R: 'efficientnet_lite0' or 'vgg16'."""
     backbone_weights: str = ""
     """File with the backbone's weights ('' = the backbone's default place)."""
-    backbone_recompute: int = 0
-    """Leading stages of f_R on canvases (EfficientNet: the stem, then 16 blocks; VGG16: its
-    layers) whose activations are recomputed in the backward pass instead of stored: less
-    memory, more time, the same numbers. 0 stores everything."""
     embed_dim: int = 100
     """Width of the bias-free K/Q projections and of the value-net projections [ref]."""
     sender_width: int = 64
@@ -269,8 +265,6 @@ def validate(cfg: TrialConfig) -> None:
         v = cfg.to_flat()[name]
         if v <= 0:
             raise ConfigError(f"{name} must be a positive integer, got {v}")
-    if cfg.agent.backbone_recompute < 0:
-        raise ConfigError(f"backbone_recompute must be >= 0, got {cfg.agent.backbone_recompute}")
     if o.warmup < 0:
         raise ConfigError(f"warmup must be >= 0, got {o.warmup}")
     if cfg.agent.pretrain_weights not in ("mean", "discounted"):

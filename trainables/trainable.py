@@ -47,6 +47,10 @@ def resolve_device(name: str) -> torch.device:
     return torch.device(name)
 
 
+TEST_CHUNK = 64
+"""Test games played at once: 256 raised a quick trial's peak memory by ~380 MB."""
+
+
 class Trial:
     """Everything a trial needs to continue: weights, optimisers, schedules, RNGs, iteration."""
 
@@ -245,8 +249,8 @@ class Trial:
             sp = self.splits[split]
             n = len(g["sender"])
             cor, stp, canv = [], [], []
-            for lo in range(0, n, 256):
-                sl = slice(lo, lo + 256)
+            for lo in range(0, n, TEST_CHUNK):
+                sl = slice(lo, lo + TEST_CHUNK)
                 batch = self._make_batch(
                     sp,
                     torch.as_tensor(g["sender"][sl]).long(),

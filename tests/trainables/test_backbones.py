@@ -128,22 +128,68 @@ def _saved_bytes(fn, net) -> int:
     return sum(seen.values()), out
 
 
-@pytest.mark.parametrize("name,k", [("efficientnet_lite0", 5), ("vgg16", 10)])
-def test_recompute_stores_less_and_gives_the_same_gradients(name, k):
+# plain autograd keeps: lite0 every conv input and ReLU6 input (floats); vgg16 (in-place ReLUs)
+# each conv's input and each pool's input and indices. Ours: masks and pool indices.
+@pytest.mark.parametrize("name,size,frac", [("efficientnet_lite0", 64, 0.15), ("vgg16", 32, 0.4)])
+def test_frozen_backward_stores_less_and_gives_the_same_gradients(name, size, frac):
+    """Backbone.forward runs under frozen_ops: the input gradient, bit for bit, for far less
+    (BatchNorm folded first, as build_agents does)."""
+    from trainables.agents import fold_batchnorm
     from trainables.backbones import random_backbone
 
     torch.manual_seed(0)
-    net = random_backbone(name).eval()
-    size = 64 if name == "efficientnet_lite0" else 32
+    net = fold_batchnorm(random_backbone(name)).eval()
     x0 = torch.rand(2, 1, size, size)
-    grads, saved = {}, {}
-    for r in (0, k):
-        net.recompute = r
+
+    def plain(x):  # what Backbone.forward does, without frozen_ops
+        return net.body((x.expand(-1, 3, -1, -1) - net.mean) / net.std)
+
+    runs = {}
+    for key, fn in (("plain", plain), ("frozen", net)):
         x = x0.clone().requires_grad_(True)
-        saved[r], out = _saved_bytes(lambda x=x: net(x), net)
+        saved, out = _saved_bytes(lambda x=x, fn=fn: fn(x), net)
         out.square().sum().backward()
-        grads[r] = (out.detach(), x.grad)
-    assert torch.equal(grads[0][0], grads[k][0]) and torch.equal(grads[0][1], grads[k][1])
-    assert saved[k] < 0.6 * saved[0], saved
-    with torch.no_grad():  # no graph, nothing to recompute: the plain path
-        assert torch.equal(net(x0), grads[0][0])
+        runs[key] = (saved, out.detach(), x.grad)
+    assert torch.equal(runs["plain"][1], runs["frozen"][1])
+    assert torch.equal(runs["plain"][2], runs["frozen"][2])
+    assert runs["frozen"][0] < frac * runs["plain"][0], (runs["frozen"][0], runs["plain"][0])
+    with torch.no_grad():  # no graph: the plain path
+        assert torch.equal(net(x0), runs["plain"][1])
+
+
+def test_frozen_ops_leave_trainable_layers_alone():
+    """A layer whose weight learns keeps autograd's own backward (its weight gradient)."""
+    from trainables.frozen import frozen_ops
+
+    torch.manual_seed(0)
+    conv, lin = torch.nn.Conv2d(2, 3, 3, padding=1), torch.nn.Linear(3, 2)
+    x = torch.randn(2, 2, 5, 5, requires_grad=True)
+    with frozen_ops():
+        y = lin(torch.nn.functional.relu6(conv(x)).mean((2, 3)))
+    y.sum().backward()
+    ref = [p.grad.clone() for p in (*conv.parameters(), *lin.parameters())] + [x.grad.clone()]
+    for p in (*conv.parameters(), *lin.parameters(), x):
+        p.grad = None
+    lin(torch.nn.functional.relu6(conv(x)).mean((2, 3))).sum().backward()
+    got = [p.grad for p in (*conv.parameters(), *lin.parameters())] + [x.grad]
+    assert all(torch.equal(a, b) for a, b in zip(ref, got))
+
+
+def test_masked_clamp_passes_gradients_where_aten_does():
+    """At the edges (x = lo, x = hi) and on NaN the masks match hardtanh's and relu's own."""
+    from trainables.frozen import frozen_ops
+
+    x0 = torch.tensor([-1.0, 0.0, 0.5, 6.0, 7.0, float("nan")])
+    for fn in (torch.nn.functional.relu6, torch.nn.functional.relu,
+               lambda t: torch.nn.functional.hardtanh(t, 0.0, 6.0)):
+        grads = []
+        for mode in (frozen_ops, None):
+            x = x0.clone().requires_grad_(True)
+            if mode:
+                with mode():
+                    y = fn(x)
+            else:
+                y = fn(x)
+            y.backward(torch.ones_like(y))
+            grads.append(x.grad)
+        assert torch.equal(grads[0], grads[1]), (fn, grads)
