@@ -11,6 +11,7 @@ finished trials are not rerun, unfinished and failed ones continue from their la
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -343,15 +344,9 @@ def _dirname(trial: Any) -> str:
     return flat_trial_name(trial.config["trial"])
 
 
-def run_tuner(
-    grid: Grid,
-    trials: list,
-    storage: str,
-    exp_dir: str,
-    senders: dict,
-    sender_of: dict,
-    run_trial: Callable | None,
-) -> Any:
+@contextlib.contextmanager
+def _quiet_tune():
+    """Tune's chatty loggers filtered (sketchsweep.progress.QuietTune) while inside."""
     from sketchsweep.progress import QuietTune
 
     quiet = QuietTune()
@@ -359,13 +354,13 @@ def run_tuner(
     for lg in loggers:
         lg.addFilter(quiet)
     try:
-        return _fit(grid, trials, storage, exp_dir, senders, sender_of, run_trial)
+        yield
     finally:
         for lg in loggers:
             lg.removeFilter(quiet)
 
 
-def _fit(
+def run_tuner(
     grid: Grid,
     trials: list,
     storage: str,
@@ -378,34 +373,37 @@ def _fit(
 
     from sketchsweep.progress import Progress
 
-    fn = tune.with_parameters(
-        train_trial, exp_dir=exp_dir, senders=senders, sender_of=sender_of, run_trial=run_trial
-    )
-    trainable = tune.with_resources(fn, dict(grid.resources))
-    if tune.Tuner.can_restore(exp_dir):
-        print(f"resuming {exp_dir}: finished trials are kept, the others continue", flush=True)
-        tuner = tune.Tuner.restore(exp_dir, trainable, resume_unfinished=True, resume_errored=True)
-    else:
-        run_config = tune.RunConfig(
-            name=grid.name,
-            storage_path=storage,
-            failure_config=tune.FailureConfig(max_failures=grid.max_failures),
-            checkpoint_config=tune.CheckpointConfig(num_to_keep=2),
-            callbacks=[Progress()],
-            verbose=0,
+    with _quiet_tune():
+        fn = tune.with_parameters(
+            train_trial, exp_dir=exp_dir, senders=senders, sender_of=sender_of, run_trial=run_trial
         )
-        tuner = tune.Tuner(
-            trainable,
-            param_space={"trial": tune.grid_search([c.to_flat() for c in trials])},
-            tune_config=tune.TuneConfig(
-                trial_dirname_creator=_dirname,
-                trial_name_creator=_dirname,
-                reuse_actors=True,  # a worker runs trial after trial: torch imported once
-            ),
-            run_config=run_config,
-        )
-    print(f"running {len(trials)} trials of {grid.name} into {exp_dir}", flush=True)
-    return tuner.fit()
+        trainable = tune.with_resources(fn, dict(grid.resources))
+        if tune.Tuner.can_restore(exp_dir):
+            print(f"resuming {exp_dir}: finished trials are kept, the others continue", flush=True)
+            tuner = tune.Tuner.restore(
+                exp_dir, trainable, resume_unfinished=True, resume_errored=True
+            )
+        else:
+            run_config = tune.RunConfig(
+                name=grid.name,
+                storage_path=storage,
+                failure_config=tune.FailureConfig(max_failures=grid.max_failures),
+                checkpoint_config=tune.CheckpointConfig(num_to_keep=2),
+                callbacks=[Progress()],
+                verbose=0,
+            )
+            tuner = tune.Tuner(
+                trainable,
+                param_space={"trial": tune.grid_search([c.to_flat() for c in trials])},
+                tune_config=tune.TuneConfig(
+                    trial_dirname_creator=_dirname,
+                    trial_name_creator=_dirname,
+                    reuse_actors=True,  # a worker runs trial after trial: torch imported once
+                ),
+                run_config=run_config,
+            )
+        print(f"running {len(trials)} trials of {grid.name} into {exp_dir}", flush=True)
+        return tuner.fit()
 
 
 def summarise(results: Any) -> int:

@@ -6,10 +6,11 @@ nobody asks for, and every ReLU6 keeps a float copy of its input. On EfficientNe
 64 px that is ~180 MB for one step of 32 canvases, and a training iteration holds seven.
 
 Inside ``frozen_ops()`` a convolution or linear layer whose weight needs no gradient keeps
-only its weight (already in memory), a clamp-style activation keeps a one-byte mask and a max-pool its indices: the
-same kernels compute the same input gradient (``convolution_backward`` with only its input
-output asked for, as autograd itself calls it), so gradients are bit-identical to plain
-autograd's (tests check it), in ~12 % of the memory.
+only its weight (already in memory), a clamp-style activation a one-byte mask, a max-pool its
+indices. The same kernels compute the same input gradient (``convolution_backward`` asked
+for its input output alone, as autograd itself asks it when the weight is frozen), so the
+gradients are bit-identical to plain autograd's (tests check it): on EfficientNet-Lite0,
+15 MB a step instead of 180 MB.
 """
 
 from __future__ import annotations
@@ -39,7 +40,16 @@ class _InputGradConv(torch.autograd.Function):
         stride, padding, dilation, groups = ctx.args
         x = grad.new_empty(1).expand(ctx.shape)  # only its shape is read
         gx = torch.ops.aten.convolution_backward(
-            grad, x, weight, None, stride, padding, dilation, False, [0, 0], groups,
+            grad,
+            x,
+            weight,
+            None,
+            stride,
+            padding,
+            dilation,
+            False,
+            [0, 0],
+            groups,
             [True, False, False],
         )[0]
         return gx, None, None, None, None, None, None
@@ -82,10 +92,18 @@ class _IndexMaxPool(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, x, kernel, stride, padding, dilation, ceil_mode):
-        out, idx = F.max_pool2d(x, kernel, stride, padding, dilation, ceil_mode, return_indices=True)
+        out, idx = F.max_pool2d(
+            x, kernel, stride, padding, dilation, ceil_mode, return_indices=True
+        )
         ctx.save_for_backward(idx)
         ctx.shape = x.shape
-        ctx.args = (_pair(kernel), _pair(stride or kernel), _pair(padding), _pair(dilation), ceil_mode)
+        ctx.args = (
+            _pair(kernel),
+            _pair(stride or kernel),
+            _pair(padding),
+            _pair(dilation),
+            ceil_mode,
+        )
         return out
 
     @staticmethod
@@ -116,11 +134,19 @@ class frozen_ops(TorchFunctionMode):
                 bias = _arg(args, kwargs, 2, "bias", None)
                 if bias is None or not bias.requires_grad:
                     return _InputGradConv.apply(
-                        x, weight, bias, _arg(args, kwargs, 3, "stride", 1), padding,
-                        _arg(args, kwargs, 5, "dilation", 1), _arg(args, kwargs, 6, "groups", 1),
+                        x,
+                        weight,
+                        bias,
+                        _arg(args, kwargs, 3, "stride", 1),
+                        padding,
+                        _arg(args, kwargs, 5, "dilation", 1),
+                        _arg(args, kwargs, 6, "groups", 1),
                     )
         elif func is F.linear:
-            weight, bias = _arg(args, kwargs, 1, "weight", None), _arg(args, kwargs, 2, "bias", None)
+            weight, bias = (
+                _arg(args, kwargs, 1, "weight", None),
+                _arg(args, kwargs, 2, "bias", None),
+            )
             if not weight.requires_grad and (bias is None or not bias.requires_grad):
                 return _InputGradLinear.apply(x, weight, bias)
         elif func is F.hardtanh:
@@ -128,8 +154,11 @@ class frozen_ops(TorchFunctionMode):
             return _MaskedClamp.apply(x, lo, hi)
         elif func is F.max_pool2d and not _arg(args, kwargs, 6, "return_indices", False):
             return _IndexMaxPool.apply(
-                x, _arg(args, kwargs, 1, "kernel_size", None), _arg(args, kwargs, 2, "stride", None),
-                _arg(args, kwargs, 3, "padding", 0), _arg(args, kwargs, 4, "dilation", 1),
+                x,
+                _arg(args, kwargs, 1, "kernel_size", None),
+                _arg(args, kwargs, 2, "stride", None),
+                _arg(args, kwargs, 3, "padding", 0),
+                _arg(args, kwargs, 4, "dilation", 1),
                 _arg(args, kwargs, 5, "ceil_mode", False),
             )
         elif func is F.relu6:
