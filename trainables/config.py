@@ -37,6 +37,10 @@ class GameConfig:
     """Lambda of the lambda-returns [ref]."""
     timeout_reward: float = -1.0
     """Reward of waiting through the last step: a failed game (ours; see README)."""
+    bootstrap_last: bool = False
+    """Value waiting at the last step T - 1 by gamma v_phi(X_T), drawing one more step for
+    X_T, as SPEC section 3 and the reference do, instead of by ``timeout_reward`` (which stays
+    the reward the returns see). The reference: true with timeout_reward 0."""
 
 
 @dataclass(frozen=True)

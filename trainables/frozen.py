@@ -1,16 +1,17 @@
-"""Back-propagation through a frozen network that stores almost nothing for it.
+"""Back-propagation through a frozen network without storing its inputs for weight gradients.
 
 The sender's gradient must pass through f_R (SPEC 3), but f_R's weights never learn. Autograd
 does not know that ahead of time: every convolution keeps its input for a weight gradient
-nobody asks for, and every ReLU6 keeps a float copy of its input. On EfficientNet-Lite0 at
-64 px that is ~180 MB for one step of 32 canvases, and a training iteration holds seven.
+nobody asks for. On EfficientNet-Lite0 at 64 px that is 180 MB stored for one step of 32
+canvases, and a training iteration holds seven.
 
 Inside ``frozen_ops()`` a convolution or linear layer whose weight needs no gradient keeps
-only its weight (already in memory), a clamp-style activation a one-byte mask, a max-pool its
-indices. The same kernels compute the same input gradient (``convolution_backward`` asked
-for its input output alone, as autograd itself asks it when the weight is frozen), so the
-gradients are bit-identical to plain autograd's (tests check it): on EfficientNet-Lite0,
-15 MB a step instead of 180 MB.
+only its weight (already in memory), and a max-pool only its indices. The same kernels
+compute the same input gradient (``convolution_backward`` asked for its input output alone,
+as autograd itself asks it when the weight is frozen), so the gradients are bit-identical
+to plain autograd's (tests check it): on EfficientNet-Lite0, 61 MB a step instead of 180 MB
+(what is left is each ReLU6's input, which its own backward needs). One-byte masks for the
+ReLU6s would leave 15 MB, but computing them made a training step ~25 % slower on CPU.
 """
 
 from __future__ import annotations
@@ -24,13 +25,20 @@ def _pair(v) -> list[int]:
     return [v, v] if isinstance(v, int) else list(v)
 
 
+def _stand_in(like: torch.Tensor, shape, stride) -> torch.Tensor:
+    """An unwritten tensor with the input's shape and strides: the backward kernels read its
+    layout, never its values. (An expanded 1-element tensor has the shape too, but its zero
+    strides send mkldnn to a path up to 20x slower, with a copy and a contiguous result.)"""
+    return torch.empty_strided(shape, stride, dtype=like.dtype, device=like.device)
+
+
 class _InputGradConv(torch.autograd.Function):
     """conv2d whose backward returns the input gradient alone, storing no activation."""
 
     @staticmethod
     def forward(ctx, x, weight, bias, stride, padding, dilation, groups):
         ctx.save_for_backward(weight)
-        ctx.shape = x.shape
+        ctx.layout = (x.shape, x.stride())
         ctx.args = (_pair(stride), _pair(padding), _pair(dilation), groups)
         return F.conv2d(x, weight, bias, stride, padding, dilation, groups)
 
@@ -38,7 +46,7 @@ class _InputGradConv(torch.autograd.Function):
     def backward(ctx, grad):
         (weight,) = ctx.saved_tensors
         stride, padding, dilation, groups = ctx.args
-        x = grad.new_empty(1).expand(ctx.shape)  # only its shape is read
+        x = _stand_in(grad, *ctx.layout)
         gx = torch.ops.aten.convolution_backward(
             grad,
             x,
@@ -67,26 +75,6 @@ class _InputGradLinear(torch.autograd.Function):
         return grad.matmul(weight), None, None
 
 
-class _MaskedClamp(torch.autograd.Function):
-    """clamp(x, lo, hi) (hi None: relu) keeping a bool mask of where the gradient passes.
-
-    The masks are those of aten's backward kernels, NaN included: hardtanh passes the
-    gradient unless x <= lo or x >= hi, relu (threshold_backward) unless x <= 0."""
-
-    @staticmethod
-    def forward(ctx, x, lo, hi):
-        if hi is None:
-            ctx.save_for_backward(~(x <= lo))
-            return x.clamp_min(lo)
-        ctx.save_for_backward(~((x <= lo) | (x >= hi)))
-        return x.clamp(lo, hi)
-
-    @staticmethod
-    def backward(ctx, grad):
-        (mask,) = ctx.saved_tensors
-        return grad * mask, None, None
-
-
 class _IndexMaxPool(torch.autograd.Function):
     """max_pool2d keeping only its argmax indices (autograd also keeps the input)."""
 
@@ -96,7 +84,7 @@ class _IndexMaxPool(torch.autograd.Function):
             x, kernel, stride, padding, dilation, ceil_mode, return_indices=True
         )
         ctx.save_for_backward(idx)
-        ctx.shape = x.shape
+        ctx.layout = (x.shape, x.stride())
         ctx.args = (
             _pair(kernel),
             _pair(stride or kernel),
@@ -109,7 +97,7 @@ class _IndexMaxPool(torch.autograd.Function):
     @staticmethod
     def backward(ctx, grad):
         (idx,) = ctx.saved_tensors
-        x = grad.new_empty(1).expand(ctx.shape)  # only its shape is read
+        x = _stand_in(grad, *ctx.layout)
         gx = torch.ops.aten.max_pool2d_with_indices_backward(grad, x, *ctx.args, idx)
         return gx, None, None, None, None, None
 
@@ -149,9 +137,6 @@ class frozen_ops(TorchFunctionMode):
             )
             if not weight.requires_grad and (bias is None or not bias.requires_grad):
                 return _InputGradLinear.apply(x, weight, bias)
-        elif func is F.hardtanh:
-            lo, hi = _arg(args, kwargs, 1, "min_val", -1.0), _arg(args, kwargs, 2, "max_val", 1.0)
-            return _MaskedClamp.apply(x, lo, hi)
         elif func is F.max_pool2d and not _arg(args, kwargs, 6, "return_indices", False):
             return _IndexMaxPool.apply(
                 x,
@@ -161,8 +146,4 @@ class frozen_ops(TorchFunctionMode):
                 _arg(args, kwargs, 4, "dilation", 1),
                 _arg(args, kwargs, 5, "ceil_mode", False),
             )
-        elif func is F.relu6:
-            return _MaskedClamp.apply(x, 0.0, 6.0)
-        elif func in (F.relu, torch.relu, torch.relu_):
-            return _MaskedClamp.apply(x, 0.0, None)
         return func(*args, **kwargs)

@@ -95,6 +95,7 @@ def rollout(
     grad_sender: bool = False,
     stop_early: bool = False,
     timeout_reward: float = -1.0,
+    bootstrap_last: bool = False,
     generator: torch.Generator | None = None,
 ) -> Rollout:
     """Play every game of ``batch`` for up to ``steps`` sender steps.
@@ -102,6 +103,8 @@ def rollout(
     early_decision False (max-step, retrieve): the receiver must wait until the last step and
     must choose there. ``sample``: draw the receiver's action from pi_R (training), else argmax.
     ``timeout_reward``: the reward of waiting through the last step, a failed game.
+    ``bootstrap_last`` (with ``with_values``): when the games reach the last step T - 1, the
+    sender draws step T too, for v_phi(X_T) alone: the value of waiting at T - 1.
     """
     b = batch.target.shape[0]
     m = batch.context_feats.shape[1]
@@ -166,6 +169,15 @@ def rollout(
         canvas, prev_f = canvas_next.detach(), cur_f.detach()
         if stop_early and bool(was_ended.all()) and not last:
             break  # every game ended before this step, which bootstrapped their waiting
+    if with_values and bootstrap_last and len(rec["probs"]) == steps:
+        with torch.set_grad_enabled(grad_sender and torch.is_grad_enabled()):
+            mu = agents.sender(sender_planes(canvas, batch.sketch, steps, steps, coords))
+            cur_f = agents.embed(agents.renderer(canvas, explore(mu, noise, generator)))
+        rec["nval"].append(
+            functional_call(
+                agents.value, value_params, (batch.context_feats, batch.sender_feats, prev_f, cur_f)
+            )
+        )
     return _finish(rec, final, steps, batch.target, with_values)
 
 
@@ -174,10 +186,11 @@ def _finish(rec, final, steps, target, with_values) -> Rollout:
     values = next_values = None
     if with_values:
         values = stack["val"]
-        # v_phi(X_{t+1}) is the value computed at step t + 1; past the last step T - 1, 0.
+        # v_phi(X_{t+1}) is the value computed at step t + 1; past the last step T - 1, 0
+        # unless the rollout drew step T for it (bootstrap_last).
         nv = stack["nval"]
         pad = torch.zeros_like(nv[:, :1])
-        next_values = torch.cat([nv[:, 1:], pad], 1)
+        next_values = torch.cat([nv[:, 1:], pad], 1)[:, : stack["probs"].shape[1]]
     out = Rollout(
         stack["probs"],
         stack["act"],

@@ -152,6 +152,7 @@ class Trial:
                 grad_sender=self.train_sender,
                 stop_early=self.device.type == "cpu",
                 timeout_reward=cfg.game.timeout_reward,
+                bootstrap_last=cfg.game.bootstrap_last,
                 generator=self.play_gen,
             )
         except RuntimeError as e:  # torch.multinomial refuses NaN/inf probabilities (CPU)
@@ -196,7 +197,7 @@ class Trial:
                 torch.log(p.clamp_min(1e-12)), ro.rewards, ro.done, g.gamma
             ), zero
         final = ro.probs.shape[1] == ro.steps  # the recording reached step T - 1
-        timeout = g.timeout_reward if final else None
+        timeout = g.timeout_reward if final and not g.bootstrap_last else None
         return surrogate_losses(
             ro.probs, batch.target, ro.rewards, ro.done, ro.next_values, ro.values, g.gamma,
             g.lam, timeout,

@@ -72,6 +72,45 @@ def test_complete_decides_early_and_masks(trials):
     assert steps.min() >= 1 and steps.max() <= 7
 
 
+def test_bootstrap_last_values_the_last_wait_by_v_of_the_next_step(trials):
+    """bootstrap_last: one-step draws step T = 1 for v_phi(X_1), the last wait's value."""
+    from torch.func import functional_call
+
+    from trainables.game import rollout
+    from trainables.render import Renderer
+    from trainables.sender import coord_planes, sender_planes
+
+    tr = trials["one-step"]
+    a, batch = tr.agents, _batch(tr)
+    plain = rollout(a, batch, 1, with_values=True)
+    boot = rollout(a, batch, 1, with_values=True, bootstrap_last=True)
+    assert torch.equal(plain.probs, boot.probs) and torch.equal(plain.values, boot.values)
+    assert torch.equal(plain.next_values, torch.zeros(8, 1))  # past T - 1: 0
+    # by hand: C_1 from step 0, C_2 from step 1 (t/T = 1), then v_phi(f(C_1), f(C_2))
+    size = batch.sketch.shape[-1]
+    coords = coord_planes(size)
+    assert isinstance(a.renderer, Renderer)
+    c0 = batch.sketch.new_zeros(8, 1, size, size)
+    c1 = a.renderer(c0, a.sender(sender_planes(c0, batch.sketch, 0, 1, coords)))
+    c2 = a.renderer(c1, a.sender(sender_planes(c1, batch.sketch, 1, 1, coords)))
+    params = {k: v.detach() for k, v in a.value.named_parameters()}
+    want = functional_call(
+        a.value, params, (batch.context_feats, batch.sender_feats, a.embed(c1), a.embed(c2))
+    )
+    assert torch.allclose(boot.next_values[:, 0], want, atol=1e-6)
+    assert want.abs().max() > 0
+
+
+def test_bootstrap_last_trains(toy_dataset):
+    """The losses see gamma v(X_T) as the last wait's worth: finite, and not the timeout's."""
+    runs = {}
+    for boot in (False, True):
+        tr = Trial(_cfg(toy_dataset, setting="one-step", timeout_reward=0.0, bootstrap_last=boot))
+        runs[boot] = tr.train_step()
+    assert all(math.isfinite(r["actor_loss"]) for r in runs.values())
+    assert runs[True]["actor_loss"] != runs[False]["actor_loss"]
+
+
 @pytest.mark.parametrize("setting", ["sender-fixed", "retrieve"])
 def test_fixed_sender_stays_bit_identical(toy_dataset, setting):
     tr = Trial(_cfg(toy_dataset, setting=setting))
