@@ -1,0 +1,39 @@
+"""A/B: a quick train_step with and without frozen_ops (same states, alternating, 1 thread).
+
+Usage: python scripts/ab_frozen_ops.py [REPEATS]   (docs/benchmarks.md quotes its medians)
+"""
+
+import contextlib
+import statistics
+import sys
+import time
+
+import torch
+
+import trainables.backbones as bb
+from trainables.config import make_config
+from trainables.data import load_dataset
+from trainables.trainable import Trial
+
+torch.set_num_threads(1)
+
+cfg = make_config("quick", setting="complete")
+ds = load_dataset(cfg.data, size=cfg.agent.canvas_size)
+real = bb.frozen_ops
+times = {"frozen": [], "plain": []}
+for rep in range(int(sys.argv[1]) if len(sys.argv) > 1 else 3):
+    for mode in ("plain", "frozen"):
+        bb.frozen_ops = real if mode == "frozen" else contextlib.nullcontext
+        torch.manual_seed(0)
+        t = Trial(cfg, dataset=ds)
+        t.train_step()  # warm-up
+        st = time.perf_counter()
+        n = 0
+        for _ in range(8):
+            t.train_step()
+            n += 1
+        times[mode].append((time.perf_counter() - st) / n)
+        print(mode, rep, f"{times[mode][-1] * 1000:.0f} ms/it", flush=True)
+for k, v in times.items():
+    print(k, "median", f"{statistics.median(v) * 1000:.0f} ms/it")
+print("frozen/plain", statistics.median(times["frozen"]) / statistics.median(times["plain"]))
