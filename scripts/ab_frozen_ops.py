@@ -16,6 +16,7 @@ from trainables.data import load_dataset
 from trainables.trainable import Trial
 
 torch.set_num_threads(1)
+ITERS = 8  # timed train steps per repeat and mode
 
 cfg = make_config("quick", setting="complete")
 ds = load_dataset(cfg.data, size=cfg.agent.canvas_size)
@@ -28,11 +29,9 @@ for rep in range(int(sys.argv[1]) if len(sys.argv) > 1 else 3):
         t = Trial(cfg, dataset=ds)
         t.train_step()  # warm-up
         st = time.perf_counter()
-        n = 0
-        for _ in range(8):
+        for _ in range(ITERS):
             t.train_step()
-            n += 1
-        times[mode].append((time.perf_counter() - st) / n)
+        times[mode].append((time.perf_counter() - st) / ITERS)
         print(mode, rep, f"{times[mode][-1] * 1000:.0f} ms/it", flush=True)
 for k, v in times.items():
     print(k, "median", f"{statistics.median(v) * 1000:.0f} ms/it")

@@ -121,11 +121,21 @@ def rollout(
     rec: dict[str, list[torch.Tensor]] = {
         k: [] for k in ("probs", "act", "done", "rew", "val", "nval", "kway")
     }
-    for t in range(steps):
+
+    def draw(canvas: torch.Tensor, t: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """The sender's step t on ``canvas``: the new canvas and its f_R features."""
         with torch.set_grad_enabled(grad_sender and torch.is_grad_enabled()):
             mu = agents.sender(sender_planes(canvas, batch.sketch, t, steps, coords))
             canvas_next = agents.renderer(canvas, explore(mu, noise, generator))
-            cur_f = agents.embed(canvas_next)
+            return canvas_next, agents.embed(canvas_next)
+
+    def next_value(prev_f: torch.Tensor, cur_f: torch.Tensor) -> torch.Tensor:
+        """v_phi with its parameters frozen, its inputs not detached (the actor's term)."""
+        ctx = (batch.context_feats, batch.sender_feats, prev_f, cur_f)
+        return functional_call(agents.value, value_params, ctx)
+
+    for t in range(steps):
+        canvas_next, cur_f = draw(canvas, t)
         logits = agents.receiver.logits(keys, prev_f, cur_f)
         last = t == steps - 1
         if not early_decision:
@@ -149,13 +159,7 @@ def rollout(
         rec["rew"].append(torch.where(timeout, timeout_reward, reward))
         rec["kway"].append(logits[:, :m].detach().argmax(-1))
         if with_values:
-            rec["nval"].append(
-                functional_call(
-                    agents.value,
-                    value_params,
-                    (batch.context_feats, batch.sender_feats, prev_f, cur_f),
-                )
-            )
+            rec["nval"].append(next_value(prev_f, cur_f))
             rec["val"].append(
                 agents.value(
                     batch.context_feats, batch.sender_feats, prev_f.detach(), cur_f.detach()
@@ -170,14 +174,7 @@ def rollout(
         if stop_early and bool(was_ended.all()) and not last:
             break  # every game ended before this step, which bootstrapped their waiting
     if with_values and bootstrap_last and len(rec["probs"]) == steps:
-        with torch.set_grad_enabled(grad_sender and torch.is_grad_enabled()):
-            mu = agents.sender(sender_planes(canvas, batch.sketch, steps, steps, coords))
-            cur_f = agents.embed(agents.renderer(canvas, explore(mu, noise, generator)))
-        rec["nval"].append(
-            functional_call(
-                agents.value, value_params, (batch.context_feats, batch.sender_feats, prev_f, cur_f)
-            )
-        )
+        rec["nval"].append(next_value(prev_f, draw(canvas, steps)[1]))  # v_phi(X_T)
     return _finish(rec, final, steps, batch.target, with_values)
 
 
