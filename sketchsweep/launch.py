@@ -409,15 +409,21 @@ def run_tuner(
 def summarise(results: Any) -> int:
     """Print each trial's outcome; 0 if all finished."""
     rows = []
-    # Tune's trial status is the truth (a restored trial's last result may lack done=True).
+    # ERROR from Tune fails a trial; DONE needs all its iterations (a restored trial's last
+    # result may lack done=True, and after a Ctrl-C Tune may call a stopped trial TERMINATED).
     trials = getattr(getattr(results, "_experiment_analysis", None), "trials", None)
     statuses = [t.status for t in trials] if trials is not None else [None] * len(results)
-    for r, tune_status in zip(results, statuses):
-        name = flat_trial_name(r.config["trial"])
+    for i, (r, tune_status) in enumerate(zip(results, statuses)):
+        # A trial stopped (Ctrl-C) before it started has no result, so r.config is None:
+        # its config is still on Tune's trial.
+        config = r.config or (trials[i].config if trials is not None else None) or {}
+        name = flat_trial_name(config["trial"]) if "trial" in config else f"trial {i}"
         m = r.metrics or {}
+        total = config.get("trial", {}).get("iterations")
+        finished = m.get("done") or (total is not None and m.get("iteration") == total)
         if r.error is not None or tune_status == "ERROR":
             status = "FAILED"
-        elif tune_status == "TERMINATED" or (tune_status is None and m.get("done")):
+        elif finished and tune_status in ("TERMINATED", None):
             status = "DONE"
         else:
             status = "UNFINISHED"

@@ -9,6 +9,7 @@ from __future__ import annotations
 import functools
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -185,6 +186,46 @@ def test_driver_killed_mid_sweep_is_resumed_bit_identically(
     ref_m, ref_e = reference
     assert_same(m, ref_m)
     assert_same(evals(exp), ref_e)
+
+
+@pytest.mark.slow
+def test_ctrl_c_ends_in_a_summary_and_a_relaunch_finishes(tmp_path, toy_dataset):
+    """SIGINT while a trial waits for a CPU: Tune stops and saves, the driver prints the summary
+    (the waiting trial has no result and no r.config: it must not crash it), exits 1, and a
+    relaunch finishes every trial."""
+    path = grid_file(tmp_path, "sigint", tmp_path / "results", toy_dataset, seeds=[0, 1, 2])
+    exp = tmp_path / "results" / "sigint"
+    short_tmp = Path("/tmp") / f"sks-int-{os.getpid()}"
+    short_tmp.mkdir(exist_ok=True)
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "TMPDIR": str(short_tmp),
+           "RAY_USAGE_STATS_ENABLED": "0"}
+    log_path = tmp_path / "driver.log"
+    with open(log_path, "w") as log:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "sketchsweep", "launch", str(path)],
+            cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+        )
+        try:
+            deadline = time.time() + 120
+            while not list((exp / "metrics").glob("*.parquet")):
+                assert proc.poll() is None, log_path.read_text()
+                assert time.time() < deadline, log_path.read_text()
+                time.sleep(0.02)
+            proc.send_signal(signal.SIGINT)  # the driver only, as a terminal's Ctrl-C would
+            rc = proc.wait(timeout=90)
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+            shutil.rmtree(short_tmp, ignore_errors=True)
+    out = log_path.read_text()
+    assert "Traceback" not in out, out
+    assert re.search(r"summary: [0-2]/3 trials finished", out), out
+    assert "UNFINISHED" in out and "complete_s2_g0.85" in out, out
+    assert rc == 1, out
+
+    assert main(["launch", str(path)]) == 0
+    assert_rows(metrics(exp), {f"complete_s{s}_g0.85": ITERS for s in range(3)})
 
 
 # ------------------------------------------------------------------ 2, 3. trials that fail
