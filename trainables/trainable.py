@@ -163,18 +163,9 @@ class Trial:
                 f"({trial_name(self.cfg)}): lower lr or check the data"
             ) from None
         actor, value = self._losses(ro, batch)
-        for opt in (self.opt_sender, self.opt_receiver, self.opt_value):
-            opt.zero_grad(set_to_none=True)
         self._check("actor_loss", actor)
         self._check("value_loss", value)
-        (actor + value).backward()  # value's params see only the value loss (frozen in actor)
-        self._check_grads()
-        if self.train_sender:
-            self.opt_sender.step()
-        self.opt_receiver.step()
-        if surrogate:
-            self.opt_value.step()
-        self.iteration += 1
+        self.optimise(actor, value, surrogate)
         return {
             "train_acc": ro.correct.float().mean().item(),
             "train_steps": ro.game_steps.float().mean().item(),
@@ -202,6 +193,19 @@ class Trial:
             ro.probs, batch.target, ro.rewards, ro.done, ro.next_values, ro.values, g.gamma,
             g.lam, timeout,
         )
+
+    def optimise(self, actor: torch.Tensor, value: torch.Tensor, surrogate: bool) -> None:
+        """Back-propagate both losses, step the optimisers of the parts that learn, count it."""
+        for opt in (self.opt_sender, self.opt_receiver, self.opt_value):
+            opt.zero_grad(set_to_none=True)
+        (actor + value).backward()  # value's params see only the value loss (frozen in actor)
+        self._check_grads()
+        if self.train_sender:
+            self.opt_sender.step()
+        self.opt_receiver.step()
+        if surrogate:
+            self.opt_value.step()
+        self.iteration += 1
 
     def _check(self, name: str, t: torch.Tensor) -> None:
         if not torch.isfinite(t).all():

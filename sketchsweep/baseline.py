@@ -1,0 +1,144 @@
+"""The iteration ``sketchsweep bench`` compares ours with, written the straightforward way.
+
+The way the reference code does it: f_R re-run every step on the raw context images and on
+both canvases, once for the receiver and again for the value net; an all-pairs renderer (every
+pixel against every curve sample point); all T steps drawn. Same weights, optimisers,
+schedules and random streams as the trial it is given, so from one state both draw the same
+batch and noise and their losses can be checked against each other.
+
+torch is imported inside the functions (``sketchsweep --help`` must stay fast).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from typing import Any
+
+
+def allpairs_stroke_maps(strokes, size: int, sigma: float, samples: int):
+    """OUR intensity formula the slow way: every pixel against every sample point.
+
+    strokes [N, 6] -> [N, size, size]; same arc-length weights and saturation as
+    ``render.stroke_maps``, but no separable matmul: an [N, P, K] tensor of Gaussians.
+    """
+    import torch
+
+    from trainables.render import SATURATION, _arc_weights, bezier_points
+
+    pts = bezier_points(strokes, samples) * (size - 1)  # [N, K, 2]
+    wgt = _arc_weights(pts) / (sigma * math.sqrt(2 * math.pi))  # [N, K]
+    grid = torch.arange(size, device=strokes.device, dtype=strokes.dtype)
+    yy, xx = torch.meshgrid(grid, grid, indexing="ij")
+    pix = torch.stack([xx, yy], -1).view(1, -1, 1, 2)  # [1, P, 1, 2]
+    d2 = (pix - pts[:, None]).pow(2).sum(-1)  # [N, P, K]
+    dens = (torch.exp(-d2 / (2 * sigma**2)) * wgt[:, None]).sum(-1)  # [N, P]
+    return (1.0 - torch.exp(-SATURATION * dens)).view(-1, size, size)
+
+
+def straightforward_step(trial, images) -> dict[str, float]:
+    """One iteration like Trial.train_step, computed the way the reference code does it.
+
+    Same weights, optimisers, schedules and random streams as ``trial`` (so from the same
+    state it draws the same batch and noise); f_R re-run every step on raw images and canvases
+    for the receiver and again for the value net; all-pairs renderer; all T steps drawn.
+    ``images``: the seen split's raw images [N, 3, H, W] on the device.
+    """
+    cfg = trial.cfg
+    lr_s, lr_r = trial.lrs(trial.iteration)
+    for opt, lr in ((trial.opt_sender, lr_s), (trial.opt_receiver, lr_r)):
+        for g in opt.param_groups:
+            g["lr"] = lr
+    idx: dict[str, Any] = {}
+    make = trial._make_batch
+
+    def capture(sp, sender_idx, ctx_idx, target):
+        idx.update(sender=sender_idx.to(trial.device), ctx=ctx_idx.to(trial.device))
+        return make(sp, sender_idx, ctx_idx, target)
+
+    trial._make_batch = capture
+    try:
+        batch = trial._batch("seen", cfg.optim.batch_size, trial.data_gen)
+    finally:
+        del trial._make_batch
+    surrogate = cfg.game.setting not in ("retrieve", "cumulative")
+    ro = _straightforward_rollout(
+        trial, batch, images[idx["ctx"]], images[idx["sender"]], surrogate
+    )
+    actor, value = trial._losses(ro, batch)
+    trial.optimise(actor, value, surrogate)
+    return {"actor_loss": actor.item(), "value_loss": value.item()}
+
+
+def _straightforward_rollout(trial, batch, ctx_img, snd_img, with_values: bool):
+    """ctx_img [B, M, 3, H, W], snd_img [B, 3, H, W]: raw images, embedded again every step."""
+    import torch
+    from torch.func import functional_call
+
+    from trainables.game import Rollout
+    from trainables.render import composite
+    from trainables.sender import coord_planes, explore, sender_planes
+
+    a, cfg, dev = trial.agents, trial.cfg, trial.device
+    r, steps, gen = a.renderer, cfg.steps, trial.play_gen
+    b, m = ctx_img.shape[:2]
+    size = batch.sketch.shape[-1]
+    coords = coord_planes(size, dev)
+    canvas = batch.sketch.new_zeros(b, 1, size, size)
+    frozen = {k: v.detach() for k, v in a.value.named_parameters()}
+    grad = trial.train_sender and torch.is_grad_enabled()
+    ended = torch.zeros(b, dtype=torch.bool, device=dev)
+    rec = defaultdict(list)
+    for t in range(steps):
+        with torch.set_grad_enabled(grad):
+            mu = a.sender(sender_planes(canvas, batch.sketch, t, steps, coords))
+            strokes = explore(mu, cfg.agent.sender_noise, gen)
+            nxt = composite(canvas, strokes, r.size, r.sigma, r.samples, allpairs_stroke_maps)
+        with torch.no_grad():  # the receiver's f_R: context images and C_t, every step
+            ctx_f = a.embed(ctx_img.flatten(0, 1)).view(b, m, -1)
+            prev_f = a.embed(canvas)
+        with torch.set_grad_enabled(grad):
+            cur_f = a.embed(nxt)
+        logits = a.receiver.logits(a.receiver.key(ctx_f), prev_f, cur_f)
+        last = t == steps - 1
+        if not trial.early_decision:
+            allowed = torch.zeros(m + 1, dtype=torch.bool, device=dev)
+            allowed[:m], allowed[m] = last, not last
+            logits = logits.masked_fill(~allowed, float("-inf"))
+        probs = torch.softmax(logits, -1)
+        act = torch.multinomial(probs.detach(), 1, generator=gen)[:, 0]
+        choose = act != m
+        done = ~ended & (choose | last)
+        reward = torch.where(done & choose, (act == batch.target).float() * 2 - 1, 0.0)
+        rec["probs"].append(probs)
+        rec["act"].append(act)
+        rec["done"].append(done)
+        rec["rew"].append(torch.where(done & ~choose, cfg.game.timeout_reward, reward))
+        if with_values:  # the value net's own f_R pass over everything, every step
+            with torch.no_grad():
+                v_ctx = a.embed(ctx_img.flatten(0, 1)).view(b, m, -1)
+                v_img, v_prev = a.embed(snd_img), a.embed(canvas)
+            with torch.set_grad_enabled(grad):
+                v_cur = a.embed(nxt)
+            rec["nval"].append(functional_call(a.value, frozen, (v_ctx, v_img, v_prev, v_cur)))
+            rec["val"].append(a.value(v_ctx, v_img, v_prev, v_cur.detach()))
+        ended = ended | done
+        canvas = nxt.detach()
+    st = {k: torch.stack(v, 1) for k, v in rec.items()}
+    values = next_values = None
+    if with_values:
+        values = st["val"]
+        next_values = torch.cat([st["nval"][:, 1:], torch.zeros_like(st["nval"][:, :1])], 1)
+    ro = Rollout(
+        probs=st["probs"],
+        actions=st["act"],
+        done=st["done"],
+        rewards=st["rew"],
+        values=values,
+        next_values=next_values,
+        kway=torch.zeros_like(st["act"]),
+        final_canvas=canvas,
+        steps=steps,
+    )
+    ro.target_ = batch.target
+    return ro
