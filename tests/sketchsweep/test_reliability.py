@@ -118,13 +118,9 @@ def _session(sid: int) -> list[psutil.Process]:
     return out
 
 
-@pytest.mark.slow
-def test_driver_killed_mid_sweep_is_resumed_bit_identically(
-    tmp_path, toy_dataset, reference, capsys
-):
-    path = grid_file(tmp_path, "sweep", tmp_path / "results", toy_dataset)
-    exp = tmp_path / "results" / "sweep"
-    short_tmp = Path("/tmp") / f"sks-kill-{os.getpid()}"  # Ray's socket paths must stay short
+def start_driver(grid: Path, short_tmp: Path, log) -> subprocess.Popen:
+    """``sketchsweep launch grid`` in a subprocess, its output to ``log``, Ray's files under
+    ``short_tmp`` (Ray's socket paths must stay short)."""
     short_tmp.mkdir(exist_ok=True)
     env = {
         **os.environ,
@@ -132,15 +128,25 @@ def test_driver_killed_mid_sweep_is_resumed_bit_identically(
         "TMPDIR": str(short_tmp),
         "RAY_USAGE_STATS_ENABLED": "0",
     }
-    log = open(tmp_path / "driver.log", "w")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "sketchsweep", "launch", str(path)],
+    return subprocess.Popen(
+        [sys.executable, "-m", "sketchsweep", "launch", str(grid)],
         cwd=ROOT,
         env=env,
         stdout=log,
         stderr=subprocess.STDOUT,
         start_new_session=True,  # the driver and every Ray process it starts: one session
     )
+
+
+@pytest.mark.slow
+def test_driver_killed_mid_sweep_is_resumed_bit_identically(
+    tmp_path, toy_dataset, reference, capsys
+):
+    path = grid_file(tmp_path, "sweep", tmp_path / "results", toy_dataset)
+    exp = tmp_path / "results" / "sweep"
+    short_tmp = Path("/tmp") / f"sks-kill-{os.getpid()}"
+    log = open(tmp_path / "driver.log", "w")
+    proc = start_driver(path, short_tmp, log)
     try:
         deadline = time.time() + 120
         while min(_parts_per_trial(exp).values(), default=0) < 2:  # checkpoints at 3 and 6
@@ -196,15 +202,9 @@ def test_ctrl_c_ends_in_a_summary_and_a_relaunch_finishes(tmp_path, toy_dataset)
     path = grid_file(tmp_path, "sigint", tmp_path / "results", toy_dataset, seeds=[0, 1, 2])
     exp = tmp_path / "results" / "sigint"
     short_tmp = Path("/tmp") / f"sks-int-{os.getpid()}"
-    short_tmp.mkdir(exist_ok=True)
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "TMPDIR": str(short_tmp),
-           "RAY_USAGE_STATS_ENABLED": "0"}
     log_path = tmp_path / "driver.log"
     with open(log_path, "w") as log:
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "sketchsweep", "launch", str(path)],
-            cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
-        )
+        proc = start_driver(path, short_tmp, log)
         try:
             deadline = time.time() + 120
             while not list((exp / "metrics").glob("*.parquet")):
