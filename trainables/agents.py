@@ -100,7 +100,7 @@ def build_agents(
     a = cfg.agent
     agents = Agents(
         make_sender(cfg),
-        Receiver(dim, a.embed_dim),
+        Receiver(dim, a.embed_dim, a.wait_bias),
         ValueNet(dim, a.embed_dim),
         make_renderer(cfg),
         Embed(backbone, autocast),

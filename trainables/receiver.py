@@ -11,8 +11,9 @@ from torch import nn
 
 
 class Receiver(nn.Module):
-    def __init__(self, feat_dim: int, embed_dim: int = 100):
+    def __init__(self, feat_dim: int, embed_dim: int = 100, wait_bias: float = 0.0):
         super().__init__()
+        self.wait_bias = float(wait_bias)  # a fixed offset of the wait logit, not learned
         self.key = nn.Linear(feat_dim, embed_dim, bias=False)  # g_R^K
         self.query = nn.Linear(feat_dim, embed_dim, bias=False)  # g_R^Q
         self.scale = embed_dim**-0.5
@@ -30,4 +31,7 @@ class Receiver(nn.Module):
         # Scaled by 1/sqrt(E), a reparametrisation of the paper's dot product: with raw f_R
         # features (|f| ~ 75 for EfficientNet-Lite0) the unscaled initial logits spread over
         # ~13 nats, the softmax saturates, and the expected reward's gradient vanishes.
-        return torch.einsum("bme,be->bm", k, q) * self.scale
+        logits = torch.einsum("bme,be->bm", k, q) * self.scale
+        if self.wait_bias:
+            logits = torch.cat([logits[:, :-1], logits[:, -1:] + self.wait_bias], 1)
+        return logits

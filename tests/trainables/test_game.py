@@ -111,6 +111,26 @@ def test_bootstrap_last_trains(toy_dataset):
     assert runs[True]["actor_loss"] != runs[False]["actor_loss"]
 
 
+def test_wait_bias_shifts_only_the_wait_logit(trials):
+    """wait_bias b: the wait logit moves by b, the image logits not at all; pi_R follows."""
+    from trainables.receiver import Receiver
+
+    plain = trials["complete"].agents.receiver
+    biased = Receiver(plain.key.in_features, plain.key.out_features, wait_bias=-4.0)
+    biased.load_state_dict(plain.state_dict())
+    g = torch.Generator().manual_seed(1)
+    keys = torch.randn(5, 3, plain.key.out_features, generator=g)
+    prev, cur = torch.randn(2, 5, plain.key.in_features, generator=g)
+    a, b = plain.logits(keys, prev, cur), biased.logits(keys, prev, cur)
+    assert torch.equal(a[:, :3], b[:, :3])
+    assert torch.allclose(b[:, 3], a[:, 3] - 4.0)
+    # by hand: pi(wait) = e^(w - 4) / (sum_j e^(l_j) + e^(w - 4)), below the unbiased one
+    want = a[:, 3].exp() * math.exp(-4) / (a[:, :3].exp().sum(1) + a[:, 3].exp() * math.exp(-4))
+    assert torch.allclose(torch.softmax(b, -1)[:, 3], want, atol=1e-6)
+    assert bool((want < torch.softmax(a, -1)[:, 3]).all())
+    assert make_config("quick", wait_bias=-4).agent.wait_bias == -4.0
+
+
 @pytest.mark.parametrize("setting", ["sender-fixed", "retrieve"])
 def test_fixed_sender_stays_bit_identical(toy_dataset, setting):
     tr = Trial(_cfg(toy_dataset, setting=setting))
