@@ -41,7 +41,8 @@ def straightforward_step(trial, images) -> dict[str, float]:
 
     Same weights, optimisers, schedules and random streams as ``trial`` (so from the same
     state it draws the same batch and noise); f_R re-run every step on raw images and canvases
-    for the receiver and again for the value net; all-pairs renderer; all T steps drawn.
+    for the receiver and again for the value net; all-pairs renderer; all T steps drawn (and
+    step T for v_phi(X_T) under ``bootstrap_last``).
     ``images``: the seen split's raw images [N, 3, H, W] on the device.
     """
     cfg = trial.cfg
@@ -89,11 +90,24 @@ def _straightforward_rollout(trial, batch, ctx_img, snd_img, with_values: bool):
     grad = trial.train_sender and torch.is_grad_enabled()
     ended = torch.zeros(b, dtype=torch.bool, device=dev)
     rec = defaultdict(list)
-    for t in range(steps):
+
+    def draw(canvas, t):
         with torch.set_grad_enabled(grad):
             mu = a.sender(sender_planes(canvas, batch.sketch, t, steps, coords))
             strokes = explore(mu, cfg.agent.sender_noise, gen)
-            nxt = composite(canvas, strokes, r.size, r.sigma, r.samples, allpairs_stroke_maps)
+            return composite(canvas, strokes, r.size, r.sigma, r.samples, allpairs_stroke_maps)
+
+    def value_inputs(prev, nxt):
+        """The value net's own f_R pass over everything, every step."""
+        with torch.no_grad():
+            v_ctx = a.embed(ctx_img.flatten(0, 1)).view(b, m, -1)
+            v_img, v_prev = a.embed(snd_img), a.embed(prev)
+        with torch.set_grad_enabled(grad):
+            v_cur = a.embed(nxt)
+        return v_ctx, v_img, v_prev, v_cur
+
+    for t in range(steps):
+        nxt = draw(canvas, t)
         with torch.no_grad():  # the receiver's f_R: context images and C_t, every step
             ctx_f = a.embed(ctx_img.flatten(0, 1)).view(b, m, -1)
             prev_f = a.embed(canvas)
@@ -114,21 +128,21 @@ def _straightforward_rollout(trial, batch, ctx_img, snd_img, with_values: bool):
         rec["act"].append(act)
         rec["done"].append(done)
         rec["rew"].append(torch.where(done & ~choose, cfg.game.timeout_reward, reward))
-        if with_values:  # the value net's own f_R pass over everything, every step
-            with torch.no_grad():
-                v_ctx = a.embed(ctx_img.flatten(0, 1)).view(b, m, -1)
-                v_img, v_prev = a.embed(snd_img), a.embed(canvas)
-            with torch.set_grad_enabled(grad):
-                v_cur = a.embed(nxt)
+        if with_values:
+            v_ctx, v_img, v_prev, v_cur = value_inputs(canvas, nxt)
             rec["nval"].append(functional_call(a.value, frozen, (v_ctx, v_img, v_prev, v_cur)))
             rec["val"].append(a.value(v_ctx, v_img, v_prev, v_cur.detach()))
         ended = ended | done
         canvas = nxt.detach()
+    if with_values and cfg.game.bootstrap_last:  # step T drawn for v_phi(X_T) alone
+        x_t = value_inputs(canvas, draw(canvas, steps))
+        rec["nval"].append(functional_call(a.value, frozen, x_t))
     st = {k: torch.stack(v, 1) for k, v in rec.items()}
     values = next_values = None
     if with_values:
         values = st["val"]
-        next_values = torch.cat([st["nval"][:, 1:], torch.zeros_like(st["nval"][:, :1])], 1)
+        nv = st["nval"]  # v_phi(X_{t+1}); past step T - 1, 0 unless step T was drawn for it
+        next_values = torch.cat([nv[:, 1:], torch.zeros_like(nv[:, :1])], 1)[:, :steps]
     ro = Rollout(
         probs=st["probs"],
         actions=st["act"],

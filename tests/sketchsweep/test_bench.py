@@ -51,6 +51,16 @@ def test_bench_losses_match_in_max_step():
     assert "scaling" not in r
 
 
+def test_bench_losses_match_with_bootstrap_last():
+    """One-step: every game is at its last step, so the last wait's gamma v(X_T) is in every
+    game's loss; the straightforward iteration must draw step T for it too."""
+    r = _bench(
+        "--set", "setting=one-step", "--set", "bootstrap_last=true", "--set", "timeout_reward=0",
+        "--scale-batches", "",
+    )  # fmt: skip
+    assert r["loss_max_abs_diff"] < 1e-3
+
+
 def test_allpairs_renderer_is_our_formula():
     import torch
 
