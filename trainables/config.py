@@ -75,8 +75,8 @@ class AgentConfig:
     """Width of the bias-free K/Q projections and of the value-net projections [ref]."""
     wait_bias: float = 0.0
     """Constant added to the receiver's wait logit (ours; 0 = SPEC and [ref]). Below 0 the
-    untrained receiver prefers to choose, as one with larger image than canvas features does;
-    see docs/results.md for why it matters under ``bootstrap_last``."""
+    untrained receiver prefers to choose; see docs/results.md for what that does under
+    ``bootstrap_last``."""
     sender_width: int = 64
     """Channels of the sender's first ResNet-18 stage (64 = ResNet-18)."""
     sender_noise: float = 0.05
