@@ -18,13 +18,11 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
+from trainables.columns import METRIC_COLUMNS
 from trainables.errors import UserError
 
 KEYS = {"trial": "str", "setting": "str", "seed": "int64", "gamma": "float64", "iteration": "int64"}
-METRIC_VALUES = [
-    "train_acc", "train_steps", "val_acc", "val_steps", "val_acc_1", "val_acc_3", "val_acc_5",
-    "val_acc_7", "actor_loss", "value_loss", "lr_sender", "lr_receiver", "iter_time_s",
-]  # fmt: skip
+METRIC_VALUES = list(METRIC_COLUMNS)
 METRICS_COLUMNS = {**KEYS, **dict.fromkeys(METRIC_VALUES, "float64")}
 EVALS_COLUMNS = {**KEYS, "split": "str", "acc": "float64", "steps": "float64", "games": "int64"}
 SPLITS = ("seen", "unseen_instance", "unseen_class")

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
-from typing import Any
 
 
 def allpairs_stroke_maps(strokes, size: int, sigma: float, samples: int):
@@ -41,8 +40,8 @@ def straightforward_step(trial, images) -> dict[str, float]:
 
     Same weights, optimisers, schedules and random streams as ``trial`` (so from the same
     state it draws the same batch and noise); f_R re-run every step on raw images and canvases
-    for the receiver and again for the value net; all-pairs renderer; all T steps drawn (and
-    step T for v_phi(X_T) under ``bootstrap_last``).
+    for the receiver and again for the value net; all-pairs renderer; steps recorded until
+    every game ended, then one step more for the value of waiting there (as [ref]).
     ``images``: the seen split's raw images [N, 3, H, W] on the device.
     """
     cfg = trial.cfg
@@ -50,29 +49,18 @@ def straightforward_step(trial, images) -> dict[str, float]:
     for opt, lr in ((trial.opt_sender, lr_s), (trial.opt_receiver, lr_r)):
         for g in opt.param_groups:
             g["lr"] = lr
-    idx: dict[str, Any] = {}
-    make = trial._make_batch
-
-    def capture(sp, sender_idx, ctx_idx, target):
-        idx.update(sender=sender_idx.to(trial.device), ctx=ctx_idx.to(trial.device))
-        return make(sp, sender_idx, ctx_idx, target)
-
-    trial._make_batch = capture
-    try:
-        batch = trial._batch("seen", cfg.optim.batch_size, trial.data_gen)
-    finally:
-        del trial._make_batch
-    surrogate = cfg.game.setting not in ("retrieve", "cumulative")
-    ro = _straightforward_rollout(
-        trial, batch, images[idx["ctx"]], images[idx["sender"]], surrogate
-    )
-    actor, value = trial._losses(ro, batch)
-    trial.optimise(actor, value, surrogate)
+    sender_idx, ctx_idx, target = trial.sample_games("seen", cfg.optim.batch_size, trial.data_gen)
+    batch = trial.make_batch("seen", sender_idx, ctx_idx, target)
+    dev = trial.device
+    trial.agents.train()
+    ro = _straightforward_rollout(trial, batch, images[ctx_idx.to(dev)])
+    actor, value = trial.losses(ro)
+    trial.optimise(actor, value)
     return {"actor_loss": actor.item(), "value_loss": value.item()}
 
 
-def _straightforward_rollout(trial, batch, ctx_img, snd_img, with_values: bool):
-    """ctx_img [B, M, 3, H, W], snd_img [B, 3, H, W]: raw images, embedded again every step."""
+def _straightforward_rollout(trial, batch, ctx_img):
+    """ctx_img [B, M, 3, H, W]: raw images, embedded again at every use."""
     import torch
     from torch.func import functional_call
 
@@ -82,6 +70,8 @@ def _straightforward_rollout(trial, batch, ctx_img, snd_img, with_values: bool):
 
     a, cfg, dev = trial.agents, trial.cfg, trial.device
     r, steps, gen = a.renderer, cfg.steps, trial.play_gen
+    rules = cfg.rules
+    with_values = rules.learns_value
     b, m = ctx_img.shape[:2]
     size = batch.sketch.shape[-1]
     coords = coord_planes(size, dev)
@@ -91,6 +81,11 @@ def _straightforward_rollout(trial, batch, ctx_img, snd_img, with_values: bool):
     ended = torch.zeros(b, dtype=torch.bool, device=dev)
     rec = defaultdict(list)
 
+    def feats(x, live=False):
+        """f_R, trunk and tail, on raw images or canvases: a fresh forward at every use."""
+        with torch.set_grad_enabled(live and grad):
+            return a.view(a.embed(x))
+
     def draw(canvas, t):
         with torch.set_grad_enabled(grad):
             mu = a.sender(sender_planes(canvas, batch.sketch, t, steps, coords))
@@ -99,25 +94,20 @@ def _straightforward_rollout(trial, batch, ctx_img, snd_img, with_values: bool):
 
     def value_inputs(prev, nxt):
         """The value net's own f_R pass over everything, every step."""
-        with torch.no_grad():
-            v_ctx = a.embed(ctx_img.flatten(0, 1)).view(b, m, -1)
-            v_img, v_prev = a.embed(snd_img), a.embed(prev)
-        with torch.set_grad_enabled(grad):
-            v_cur = a.embed(nxt)
-        return v_ctx, v_img, v_prev, v_cur
+        v_ctx = feats(ctx_img.flatten(0, 1)).view(b, m, -1)
+        return v_ctx, feats(batch.sketch), feats(prev), feats(nxt, live=True)
 
     for t in range(steps):
         nxt = draw(canvas, t)
-        with torch.no_grad():  # the receiver's f_R: context images and C_t, every step
-            ctx_f = a.embed(ctx_img.flatten(0, 1)).view(b, m, -1)
-            prev_f = a.embed(canvas)
-        with torch.set_grad_enabled(grad):
-            cur_f = a.embed(nxt)
-        logits = a.receiver.logits(a.receiver.key(ctx_f), prev_f, cur_f)
+        ctx_f = feats(ctx_img.flatten(0, 1)).view(b, m, -1)
+        logits = a.receiver.logits(a.receiver.key(ctx_f), feats(canvas), feats(nxt, live=True))
         last = t == steps - 1
-        if not trial.early_decision:
-            allowed = torch.zeros(m + 1, dtype=torch.bool, device=dev)
-            allowed[:m], allowed[m] = last, not last
+        if not rules.early_decision:
+            allowed = torch.ones(m + 1, dtype=torch.bool, device=dev)
+            if not last:
+                allowed[:m] = False
+            elif cfg.game.must_choose_last:
+                allowed[m] = False
             logits = logits.masked_fill(~allowed, float("-inf"))
         probs = torch.softmax(logits, -1)
         act = torch.multinomial(probs.detach(), 1, generator=gen)[:, 0]
@@ -130,29 +120,33 @@ def _straightforward_rollout(trial, batch, ctx_img, snd_img, with_values: bool):
         rec["rew"].append(torch.where(done & ~choose, cfg.game.timeout_reward, reward))
         if with_values:
             v_ctx, v_img, v_prev, v_cur = value_inputs(canvas, nxt)
-            rec["nval"].append(functional_call(a.value, frozen, (v_ctx, v_img, v_prev, v_cur)))
-            rec["val"].append(a.value(v_ctx, v_img, v_prev, v_cur.detach()))
+            rec["fval"].append(functional_call(a.value, frozen, (v_ctx, v_img, v_prev, v_cur)))
+            rec["val"].append(a.value(*value_inputs(canvas, nxt.detach())))
         ended = ended | done
         canvas = nxt.detach()
-    if with_values and cfg.game.bootstrap_last:  # step T drawn for v_phi(X_T) alone
-        x_t = value_inputs(canvas, draw(canvas, steps))
-        rec["nval"].append(functional_call(a.value, frozen, x_t))
+        if not last and bool(ended.all()):
+            break
     st = {k: torch.stack(v, 1) for k, v in rec.items()}
-    values = next_values = None
+    n = st["probs"].shape[1]
+    values = frozen_values = next_values = None
     if with_values:
-        values = st["val"]
-        nv = st["nval"]  # v_phi(X_{t+1}); past step T - 1, 0 unless step T was drawn for it
-        next_values = torch.cat([nv[:, 1:], torch.zeros_like(nv[:, :1])], 1)[:, :steps]
-    ro = Rollout(
+        values, frozen_values = st["val"], st["fval"]
+        if n < steps or cfg.game.bootstrap_last:  # one step more for v_phi(X_R)
+            extra = functional_call(a.value, frozen, value_inputs(canvas, draw(canvas, n)))
+        else:
+            extra = torch.zeros_like(frozen_values[:, 0])
+        next_values = torch.cat([frozen_values[:, 1:], extra[:, None]], 1)
+    return Rollout(
         probs=st["probs"],
         actions=st["act"],
         done=st["done"],
         rewards=st["rew"],
         values=values,
+        frozen_values=frozen_values,
         next_values=next_values,
         kway=torch.zeros_like(st["act"]),
+        kway_all=torch.zeros_like(st["act"]),
         final_canvas=canvas,
         steps=steps,
+        target=batch.target,
     )
-    ro.target_ = batch.target
-    return ro

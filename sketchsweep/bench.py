@@ -97,13 +97,15 @@ def _load_backbone(cfg, notes: list[str]):
     from trainables.backbones import BackboneError, load_backbone, random_backbone
 
     try:
-        return load_backbone(cfg.agent.backbone, cfg.agent.backbone_weights)
+        a = cfg.agent
+        return load_backbone(a.backbone, a.backbone_weights, a.feature_dropout, a.backbone_input)
     except BackboneError as e:
         notes.append(
             f"random backbone weights: {cfg.agent.backbone} weights not found "
             f"({' '.join(str(e).split())[:120]}...); timings only, losses are still compared"
         )
-        return random_backbone(cfg.agent.backbone)
+        a = cfg.agent
+        return random_backbone(a.backbone, a.feature_dropout, a.backbone_input)
 
 
 def _make_trial(cfg, backbone, dataset=None):
@@ -114,7 +116,7 @@ def _make_trial(cfg, backbone, dataset=None):
 
     ds = dataset or load_dataset(cfg.data, size=cfg.agent.canvas_size)
     saved = backbones.load_backbone
-    backbones.load_backbone = lambda name, weights="": copy.deepcopy(backbone)
+    backbones.load_backbone = lambda *args, **kwargs: copy.deepcopy(backbone)
     try:
         return Trial(cfg, sender_init=_sender_bytes(cfg), dataset=ds)
     finally:
@@ -131,6 +133,8 @@ def _snapshot(trial) -> tuple:
     Not Trial.state_bytes/load_bytes: those round-trip generator states through
     map_location, and a generator state must stay a CPU tensor.
     """
+    import torch
+
     a = trial.agents
     return (
         {k: copy.deepcopy(getattr(a, k).state_dict()) for k in _PARTS},
@@ -138,11 +142,15 @@ def _snapshot(trial) -> tuple:
         trial.data_gen.get_state(),
         trial.play_gen.get_state(),
         trial.iteration,
+        torch.get_rng_state(),  # dropout's masks
     )
 
 
 def _restore(trial, snap: tuple) -> None:
-    mods, opts, data_state, play_state, iteration = snap
+    import torch
+
+    mods, opts, data_state, play_state, iteration, rng = snap
+    torch.set_rng_state(rng)
     for k in _PARTS:
         getattr(trial.agents, k).load_state_dict(mods[k])
     for k in _OPTS:  # a copy: Adam updates its loaded state tensors in place
@@ -497,7 +505,7 @@ def bench(cfg, preset: str, repeats: int, batches, canvases, log=None) -> dict[s
     res["steps_drawn"] = statistics.median(drawn)
     gen = torch.Generator().manual_seed(cfg.seed + 12345)
     batch = trial._batch("seen", cfg.optim.batch_size, gen)
-    t_eval = _median_time(lambda: trial._play(batch), dev, repeats)
+    t_eval = _median_time(lambda: trial.play(batch), dev, repeats)
     res["eval_games_per_s"] = cfg.optim.batch_size / t_eval
     res["cuda_max_memory_mb"] = _cuda_peak_mb(dev)
     res["peak_rss_mb_ours"] = _rss_mb()

@@ -31,7 +31,8 @@ def features(embed, images: torch.Tensor, chunk: int = 128) -> torch.Tensor:
 
 
 class Embed:
-    """f_R on canvases: [B, 1, H, W] -> [B, D] float32, channels_last (faster on CPU and GPU).
+    """f_R's trunk on canvases: [B, 1, H, W] -> [B, D] float32, channels_last (faster on CPU
+    and GPU). ``tail(feats, train)`` finishes the features at each use (Backbone.tail).
 
     ``autocast``: run the backbone under bf16 autocast on the input's device (what
     ``build_agents`` sets on CUDA when ``cfg.fast``); tests run the same path on CPU."""
@@ -39,6 +40,7 @@ class Embed:
     def __init__(self, backbone: torch.nn.Module, autocast: bool):
         self.backbone = backbone
         self.autocast = autocast
+        self.tail = backbone.tail
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
         if x.shape[1] == 1:
@@ -46,8 +48,8 @@ class Embed:
         x = x.contiguous(memory_format=torch.channels_last)
         if self.autocast:
             with torch.autocast(x.device.type, dtype=torch.bfloat16):
-                return self.backbone(x).float()
-        return self.backbone(x)
+                return self.backbone.trunk(x).float()
+        return self.backbone.trunk(x)
 
 
 _CONV_BN = (("_conv_stem", "_bn0"), ("_expand_conv", "_bn0"), ("_depthwise_conv", "_bn1"),
@@ -79,7 +81,7 @@ def make_renderer(cfg: TrialConfig) -> Renderer:
 
 
 def make_sender(cfg: TrialConfig) -> Sender:
-    return Sender(cfg.game.strokes_per_step, cfg.agent.sender_width)
+    return Sender(cfg.game.strokes_per_step, cfg.agent.sender_width, cfg.agent.sender_norm)
 
 
 def build_agents(
@@ -92,7 +94,8 @@ def build_agents(
     from trainables.backbones import load_backbone
 
     if backbone is None:
-        backbone = load_backbone(cfg.agent.backbone, cfg.agent.backbone_weights)
+        a = cfg.agent
+        backbone = load_backbone(a.backbone, a.backbone_weights, a.feature_dropout, a.backbone_input)
     backbone = fold_batchnorm(backbone).to(device).eval()
     autocast = cfg.fast and device.type == "cuda"
     backbone = backbone.to(memory_format=torch.channels_last)
@@ -100,7 +103,7 @@ def build_agents(
     a = cfg.agent
     agents = Agents(
         make_sender(cfg),
-        Receiver(dim, a.embed_dim, a.wait_bias),
+        Receiver(dim, a.embed_dim, a.wait_bias, a.scale_logits),
         ValueNet(dim, a.embed_dim),
         make_renderer(cfg),
         Embed(backbone, autocast),

@@ -17,6 +17,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from trainables.errors import UserError
@@ -34,20 +35,66 @@ class BackboneError(UserError):
     """A backbone name or weights file that cannot be used; the message names the fix."""
 
 
+INPUTS = ("imagenet", "raw_bgr")
+"""How f_R sees its input: ImageNet mean/std on RGB (ours), or [ref]'s raw [0, 1] BGR."""
+
+
+class FeatureTail(nn.Module):
+    """The part of f_R re-run at every use, so its dropout draws fresh masks each time [ref].
+
+    VGG16 with dropout: Dropout -> fc7 -> ReLU -> Dropout, [ref]'s ``classifier[:-1]`` after
+    fc6; otherwise Dropout on the pooled features (identity at p = 0). ``train`` switches the
+    dropout on; the weights stay frozen either way.
+    """
+
+    def __init__(self, p: float = 0.0, fc: nn.Module | None = None):
+        super().__init__()
+        self.p = float(p)
+        self.fc = fc
+
+    def forward(self, x: torch.Tensor, train: bool = False) -> torch.Tensor:
+        drop = train and self.p > 0
+        if drop:
+            x = F.dropout(x, self.p, True)
+        if self.fc is not None:
+            if x.requires_grad:
+                with frozen_ops():
+                    x = torch.relu(self.fc(x))
+            else:
+                x = torch.relu(self.fc(x))
+            if drop:
+                x = F.dropout(x, self.p, True)
+        return x
+
+
 class Backbone(nn.Module):
     """A frozen CNN: [B, 3, H, W] (or [B, 1, H, W]) floats in [0, 1] -> features [B, D].
 
-    ImageNet normalisation happens inside. Parameters never need gradients and the module
-    stays in eval mode (BatchNorm statistics and dropout frozen) even under ``.train()``;
-    gradients still flow to the input, as the sender's gradient must (SPEC 3).
+    ``trunk`` is what a trial computes once per image; ``tail`` finishes it at every use
+    (dropout, and fc7 for VGG16 with dropout). ``forward`` = tail(trunk(x)) without dropout.
+    ``input_mode`` (INPUTS): ImageNet normalisation inside, or raw BGR [ref]. Parameters never
+    need gradients and the module stays in eval mode (BatchNorm statistics frozen) even under
+    ``.train()``; gradients still flow to the input, as the sender's gradient must (SPEC 3).
     """
 
-    def __init__(self, name: str, body: nn.Module, head: nn.Module, feature_dim: int):
+    def __init__(
+        self,
+        name: str,
+        body: nn.Module,
+        head: nn.Module,
+        feature_dim: int,
+        tail: FeatureTail | None = None,
+        input_mode: str = "imagenet",
+    ):
         super().__init__()
+        if input_mode not in INPUTS:
+            raise BackboneError(f"backbone_input {input_mode!r}: use one of {', '.join(INPUTS)}")
         self.name = name
-        self.body = body  # normalised [B, 3, H, W] -> [B, D]
+        self.body = body  # input [B, 3, H, W] -> trunk features [B, D]
+        self.tail = tail if tail is not None else FeatureTail()
         self.head = head  # [B, D] -> ImageNet logits [B, 1000]
         self.feature_dim = feature_dim
+        self.input_mode = input_mode
         self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1))
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1))
         self.requires_grad_(False)
@@ -57,33 +104,48 @@ class Backbone(nn.Module):
         """Always eval: the backbone is frozen (``mode`` is ignored)."""
         return super().train(False)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def trunk(self, x: torch.Tensor) -> torch.Tensor:
         if x.ndim != 4 or x.shape[1] not in (1, 3):
             raise BackboneError(
                 f"{self.name} takes [B, 3, H, W] or [B, 1, H, W] images, got {tuple(x.shape)}: "
                 "pass a batch of images"
             )
-        if x.shape[1] == 1:
-            x = x.expand(-1, 3, -1, -1)
-        x = (x - self.mean.to(x.dtype)) / self.std.to(x.dtype)
+        if self.input_mode == "raw_bgr":  # [ref]: cv2's BGR order, x / 255, no mean/std
+            x = x.flip(1) if x.shape[1] == 3 else x.expand(-1, 3, -1, -1)
+        else:
+            if x.shape[1] == 1:
+                x = x.expand(-1, 3, -1, -1)
+            x = (x - self.mean.to(x.dtype)) / self.std.to(x.dtype)
         if not (torch.is_grad_enabled() and x.requires_grad):
             return self.body(x)
         with frozen_ops():  # no conv inputs stored: 61 MB a step instead of 180 (lite0, 64 px)
             return self.body(x)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.tail(self.trunk(x), train=False)
 
     def classify(self, x: torch.Tensor) -> torch.Tensor:
         """ImageNet logits [B, 1000] of images [B, 3, H, W] in [0, 1]."""
         return self.head(self(x))
 
 
-def load_backbone(name: str, weights: str = "") -> Backbone:
-    """The pretrained, frozen backbone ``name``; ``weights`` = a weights file ('' = default)."""
-    return _builder(name)(weights, True)
+def load_backbone(
+    name: str, weights: str = "", dropout: float = 0.0, input_mode: str = "imagenet"
+) -> Backbone:
+    """The pretrained, frozen backbone ``name``; ``weights`` = a weights file ('' = default).
+
+    ``dropout``: p of the tail's dropout in training (FeatureTail); ``input_mode``: INPUTS."""
+    net = _builder(name)(weights, True, dropout)
+    if input_mode not in INPUTS:
+        raise BackboneError(f"backbone_input {input_mode!r}: use one of {', '.join(INPUTS)}")
+    net.input_mode = input_mode
+    return net
 
 
-def random_backbone(name: str) -> Backbone:
+def random_backbone(name: str, dropout: float = 0.0, input_mode: str = "imagenet") -> Backbone:
     """The architecture of ``name`` with random weights: for speed benchmarks only."""
-    net = _builder(name)("", False)
+    net = _builder(name)("", False, dropout)
+    net.input_mode = input_mode
     net.name = f"random_{name}"
     return net
 
@@ -102,7 +164,7 @@ class _EfficientNetBody(nn.Module):
         return self.net._avg_pooling(self.net.extract_features(x)).flatten(1)  # [B, 1280]
 
 
-def _efficientnet_lite0(weights: str, pretrained: bool) -> Backbone:
+def _efficientnet_lite0(weights: str, pretrained: bool, dropout: float) -> Backbone:
     from efficientnet_lite_pytorch import EfficientNet
 
     # image_size=None: TF 'same' padding computed per input, so any input size is right.
@@ -110,7 +172,8 @@ def _efficientnet_lite0(weights: str, pretrained: bool) -> Backbone:
     if pretrained:
         path = Path(weights).expanduser() if weights else _lite0_wheel_file()
         _load_state(net, path, "efficientnet_lite0")
-    return Backbone("efficientnet_lite0", _EfficientNetBody(net), net._fc, net._fc.in_features)
+    body, dim = _EfficientNetBody(net), net._fc.in_features
+    return Backbone("efficientnet_lite0", body, net._fc, dim, FeatureTail(dropout))
 
 
 def _lite0_wheel_file() -> Path:
@@ -127,7 +190,7 @@ def _lite0_wheel_file() -> Path:
 # ----------------------------------------------------------------------------- VGG16
 
 
-def _vgg16(weights: str, pretrained: bool) -> Backbone:
+def _vgg16(weights: str, pretrained: bool, dropout: float) -> Backbone:
     from torchvision.models import vgg16
 
     if pretrained:
@@ -138,8 +201,11 @@ def _vgg16(weights: str, pretrained: bool) -> Backbone:
     else:
         net = vgg16(weights=None)
     # classifier = [fc6, ReLU, Dropout, fc7, ReLU, Dropout, fc8]: features = fc7 after its ReLU.
-    body = nn.Sequential(net.features, net.avgpool, nn.Flatten(1), net.classifier[:5])
-    return Backbone("vgg16", body, net.classifier[5:], 4096)
+    # With dropout the trunk stops after fc6's ReLU and the tail re-runs fc7 at every use [ref].
+    cut = 2 if dropout > 0 else 5
+    body = nn.Sequential(net.features, net.avgpool, nn.Flatten(1), net.classifier[:cut])
+    tail = FeatureTail(dropout, net.classifier[3] if dropout > 0 else None)
+    return Backbone("vgg16", body, net.classifier[5:], 4096, tail)
 
 
 def _vgg16_file(weights: str) -> Path:
@@ -217,13 +283,13 @@ def _load_state(net: nn.Module, path: Path, name: str, assign: bool = False) -> 
         ) from None
 
 
-BACKBONES: dict[str, Callable[[str, bool], Backbone]] = {
+BACKBONES: dict[str, Callable[[str, bool, float], Backbone]] = {
     "efficientnet_lite0": _efficientnet_lite0,
     "vgg16": _vgg16,
 }
 
 
-def _builder(name: str) -> Callable[[str, bool], Backbone]:
+def _builder(name: str) -> Callable[[str, bool, float], Backbone]:
     if name not in BACKBONES:
         raise BackboneError(f"unknown backbone {name!r}: use one of {', '.join(BACKBONES)}")
     return BACKBONES[name]

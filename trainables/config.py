@@ -14,7 +14,34 @@ from typing import Any
 
 from trainables.errors import UserError
 
-SETTINGS = ("complete", "max-step", "sender-fixed", "one-step", "retrieve", "cumulative")
+
+@dataclass(frozen=True)
+class Setting:
+    """What a setting means (SPEC section 4): code asks this table, never the name."""
+
+    sender_trained: bool
+    """The sender learns (its gradient flows through the canvases)."""
+    early_decision: bool
+    """The receiver may choose before the last step."""
+    one_step: bool
+    """The game has one sender step instead of T."""
+    objective: str
+    """'surrogate' (eq. 3 with a learned value), 'reinforce_final' or 'reinforce_cumulative'."""
+
+    @property
+    def learns_value(self) -> bool:
+        return self.objective == "surrogate"
+
+
+SETTING_TABLE: dict[str, Setting] = {
+    "complete": Setting(True, True, False, "surrogate"),
+    "max-step": Setting(True, False, False, "surrogate"),
+    "sender-fixed": Setting(False, True, False, "surrogate"),
+    "one-step": Setting(True, True, True, "surrogate"),
+    "retrieve": Setting(False, False, False, "reinforce_final"),
+    "cumulative": Setting(True, True, False, "reinforce_cumulative"),
+}
+SETTINGS = tuple(SETTING_TABLE)
 
 
 class ConfigError(UserError):
@@ -35,12 +62,22 @@ class GameConfig:
     """Strokes the sender emits at every step."""
     lam: float = 0.95
     """Lambda of the lambda-returns [ref]."""
-    timeout_reward: float = -1.0
-    """Reward of waiting through the last step: a failed game (ours; see README)."""
-    bootstrap_last: bool = False
+    timeout_reward: float = 0.0
+    """Reward of waiting through the last step T - 1, a failed game: [ref] 0 (``-step_cost``);
+    -1 prices it as a wrong guess (ours, an experiment; docs/fidelity.md, row "waiting")."""
+    bootstrap_last: bool = True
     """Value waiting at the last step T - 1 by gamma v_phi(X_T), drawing one more step for
-    X_T, as SPEC section 3 and the reference do, instead of by ``timeout_reward`` (which stays
-    the reward the returns see). The reference: true with timeout_reward 0."""
+    X_T [ref], instead of by ``timeout_reward`` (which stays the reward the returns see)."""
+    mask_ended: bool = False
+    """Leave the steps after a game ended out of the actor's and value's means (ours, an
+    experiment). [ref] averages over every (game, step) recorded, an ended game's wait valued
+    gamma v_phi at that step."""
+    must_choose_last: bool = False
+    """max-step and retrieve: the receiver must choose at the last step (ours, an experiment).
+    [ref] samples its real M + 1 probabilities there, so it may still wait: a failed game."""
+    sender_image_distinct: bool = False
+    """The sender's image is never the context's target image (ours, an experiment; SPEC
+    section 1). [ref] draws both from the class's images apart: the same one time in n."""
 
 
 @dataclass(frozen=True)
@@ -73,14 +110,28 @@ class AgentConfig:
     """File with the backbone's weights ('' = the backbone's default place)."""
     embed_dim: int = 100
     """Width of the bias-free K/Q projections and of the value-net projections [ref]."""
+    backbone_input: str = "raw_bgr"
+    """How f_R sees images and canvases: 'raw_bgr' [ref] (BGR, [0, 1], no mean/std) or
+    'imagenet' (RGB with ImageNet mean/std, what the backbone was trained on; ours)."""
+    feature_dropout: float = 0.5
+    """Dropout p on f_R's features in every training forward, fresh at each use [ref: VGG16's
+    fc6 and fc7 dropout, on because the agents train in train mode]; off at evaluation. On
+    EfficientNet it drops the pooled features, which [ref] has no counterpart of."""
+    scale_logits: bool = False
+    """Multiply the receiver's logits by 1/sqrt(embed_dim) (ours, an experiment); [ref]: the
+    raw dot product."""
     wait_bias: float = 0.0
     """Constant added to the receiver's wait logit (ours; 0 = SPEC and [ref]). Below 0 the
     untrained receiver prefers to choose; see docs/results.md for what that does under
     ``bootstrap_last``."""
     sender_width: int = 64
     """Channels of the sender's first ResNet-18 stage (64 = ResNet-18)."""
-    sender_noise: float = 0.05
-    """Std of the sender's Gaussian exploration in training [ref]; 0 at test."""
+    sender_noise: float = 0.0
+    """Std of the sender's Gaussian exploration in training (ours, an experiment); [ref]'s
+    noise flag defaults to off and its commands never set it. Always 0 at test."""
+    sender_norm: str = "batch"
+    """The sender's normalisation: 'batch' [ref] (BatchNorm, trained in pretraining, frozen in
+    the game) or 'group' (GroupNorm; ours)."""
     line_width: float = 1.0
     """Stroke half-width in pixels of a 128 px canvas (scaled with the canvas)."""
     curve_samples: int = 16
@@ -141,9 +192,14 @@ class TrialConfig:
     """bf16 autocast of f_R on CUDA (float32 on CPU regardless; channels_last always)."""
 
     @property
+    def rules(self) -> Setting:
+        """The setting's row of SETTING_TABLE."""
+        return SETTING_TABLE[self.game.setting]
+
+    @property
     def steps(self) -> int:
         """Sender steps a game may take in this setting."""
-        return 1 if self.game.setting == "one-step" else self.game.max_steps
+        return 1 if self.rules.one_step else self.game.max_steps
 
     def to_flat(self) -> dict[str, Any]:
         out: dict[str, Any] = {}
@@ -278,6 +334,13 @@ def validate(cfg: TrialConfig) -> None:
     if cfg.agent.pretrain_weights not in ("mean", "discounted"):
         raise ConfigError(
             f"pretrain_weights {cfg.agent.pretrain_weights!r}: use mean or discounted")
+    if cfg.agent.sender_norm not in ("batch", "group"):
+        raise ConfigError(f"sender_norm {cfg.agent.sender_norm!r}: use batch or group")
+    if cfg.agent.backbone_input not in ("raw_bgr", "imagenet"):
+        raise ConfigError(
+            f"backbone_input {cfg.agent.backbone_input!r}: use raw_bgr or imagenet")
+    if not 0 <= cfg.agent.feature_dropout < 1:
+        raise ConfigError(f"feature_dropout must be in [0, 1), got {cfg.agent.feature_dropout}")
     if cfg.agent.canvas_size < 16:
         raise ConfigError(f"canvas_size must be at least 16, got {cfg.agent.canvas_size}")
     if cfg.data.sketch not in ("auto", "dataset", "xdog", "canny"):

@@ -1,10 +1,11 @@
 """One batched rollout of the visual communication game (SPEC section 1, Algorithm 1).
 
 All games of a batch advance together: the sender draws, the renderer composites, every new
-canvas is embedded by f_R once and reused by the receiver and the value net. A game that has
-ended keeps being drawn (it is masked out of the losses), so there is no Python loop over
-games and no host sync; on CPU the loop may stop once every game has ended and one step more
-was drawn to bootstrap the value of waiting.
+canvas goes through f_R's trunk once; its tail (dropout, [ref]) runs again at each use by the
+receiver and the value net. A game that has ended keeps being drawn, so there is no Python
+loop over games. In training the recording stops once every game has ended, or at step T - 1,
+as [ref]'s ``Players.forward`` does; the sender then draws one step more for the value of
+waiting at the last recorded step.
 """
 
 from __future__ import annotations
@@ -25,9 +26,25 @@ from trainables.value import ValueNet
 @dataclass
 class Batch:
     sketch: torch.Tensor  # [B, 1, H, W] the sender's target line drawing f_S(I_S)
-    sender_feats: torch.Tensor  # [B, D] f_R(I_S)
-    context_feats: torch.Tensor  # [B, M, D] f_R of the receiver's images
+    sketch_feats: torch.Tensor  # [B, D] f_R trunk of the sketch (the value net's input [ref])
+    context_feats: torch.Tensor  # [B, M, D] f_R trunk of the receiver's images
     target: torch.Tensor  # [B] position of the target in the context
+
+
+@dataclass(frozen=True)
+class Play:
+    """How a rollout plays: what the game allows, and what the learner needs recorded."""
+
+    steps: int  # T of this setting
+    early_decision: bool = True  # False: a forced wait before the last step (max-step, retrieve)
+    must_choose_last: bool = False  # without early decision: no wait at the last step (ours)
+    noise: float = 0.0  # std of the sender's exploration
+    sample: bool = False  # draw the receiver's action from pi_R (training), else argmax
+    with_values: bool = False  # v_phi at every step, and the extra step for the last wait
+    grad_sender: bool = False  # the sender's gradient through the canvases
+    record_all: bool = False  # all T steps even after every game ended (evaluation, probes)
+    bootstrap_last: bool = False  # at step T - 1 too, draw step T for v_phi(X_T)
+    keep_canvases: bool = False  # keep every step's canvas (game viewer)
 
 
 @dataclass
@@ -35,12 +52,21 @@ class Rollout:
     probs: torch.Tensor  # [B, R, M + 1] pi_R at each step (last = wait)
     actions: torch.Tensor  # [B, R] the receiver's action at each step
     done: torch.Tensor  # [B, R] bool: the game ends at this step
-    rewards: torch.Tensor  # [B, R] +-1 at a choice, 0 otherwise
+    rewards: torch.Tensor  # [B, R] +-1 at a choice, the timeout reward, 0 otherwise
     values: torch.Tensor | None  # [B, R] v_phi(X_t), inputs detached (for its regression)
-    next_values: torch.Tensor | None  # [B, R] v_phi(X_{t+1}), parameters frozen, 0 past T - 1
-    kway: torch.Tensor  # [B, R] the receiver's argmax among the M images alone (k-step probe)
+    frozen_values: torch.Tensor | None  # [B, R] v_phi(X_t), parameters frozen, inputs live
+    next_values: torch.Tensor | None  # [B, R] v_phi(X_{t+1}) likewise; 0 where not drawn
+    kway: torch.Tensor  # [B, R] argmax among the M images alone (the k-step probe, ours)
+    kway_all: torch.Tensor  # [B, R] argmax over all M + 1 actions ([ref]'s probe: wait fails)
     final_canvas: torch.Tensor  # [B, 1, H, W] the canvas each game ended on
     steps: int  # the game's T
+    target: torch.Tensor  # [B]
+    canvases: torch.Tensor | None = None  # [B, R, 1, H, W] with Play.keep_canvases
+
+    @property
+    def reached_last(self) -> bool:
+        """The recording reached step T - 1."""
+        return self.probs.shape[1] == self.steps
 
     @property
     def chose(self) -> torch.Tensor:
@@ -57,9 +83,7 @@ class Rollout:
     def correct(self) -> torch.Tensor:
         """[B] bool: the receiver chose the target."""
         idx = self.done.float().argmax(1, keepdim=True)
-        return self.chose & (self.actions.gather(1, idx)[:, 0] == self.target_)
-
-    target_: torch.Tensor | None = None
+        return self.chose & (self.actions.gather(1, idx)[:, 0] == self.target)
 
 
 class Agents(nn.Module):
@@ -76,7 +100,18 @@ class Agents(nn.Module):
         super().__init__()
         self.sender, self.receiver, self.value = sender, receiver, value
         self.renderer = renderer
-        self.embed = embed  # canvas [B, 1, H, W] -> f_R features [B, D] (frozen weights)
+        self.embed = embed  # canvas [B, 1, H, W] -> f_R trunk features [B, D] (frozen)
+
+    def view(self, feats: torch.Tensor) -> torch.Tensor:
+        """f_R's tail on trunk features: fresh dropout at every call in training [ref]."""
+        tail = getattr(self.embed, "tail", None)
+        return feats if tail is None else tail(feats, train=self.training)
+
+    @property
+    def fresh_views(self) -> bool:
+        """Each use of a feature draws its own dropout mask (so nothing can be reused)."""
+        tail = getattr(self.embed, "tail", None)
+        return self.training and tail is not None and (tail.p > 0 or tail.fc is not None)
 
 
 def _frozen(module: nn.Module) -> dict[str, torch.Tensor]:
@@ -84,120 +119,107 @@ def _frozen(module: nn.Module) -> dict[str, torch.Tensor]:
 
 
 def rollout(
-    agents: Agents,
-    batch: Batch,
-    steps: int,
-    *,
-    early_decision: bool = True,
-    noise: float = 0.0,
-    sample: bool = False,
-    with_values: bool = False,
-    grad_sender: bool = False,
-    stop_early: bool = False,
-    timeout_reward: float = -1.0,
-    bootstrap_last: bool = False,
-    generator: torch.Generator | None = None,
+    agents: Agents, batch: Batch, play: Play, generator: torch.Generator | None = None,
+    timeout_reward: float = 0.0,
 ) -> Rollout:
-    """Play every game of ``batch`` for up to ``steps`` sender steps.
+    """Play every game of ``batch`` for up to ``play.steps`` sender steps.
 
-    early_decision False (max-step, retrieve): the receiver must wait until the last step and
-    must choose there. ``sample``: draw the receiver's action from pi_R (training), else argmax.
-    ``timeout_reward``: the reward of waiting through the last step, a failed game.
-    ``bootstrap_last`` (with ``with_values``): when the games reach the last step T - 1, the
-    sender draws step T too, for v_phi(X_T) alone: the value of waiting at T - 1.
+    ``timeout_reward``: the reward of waiting through the last step T - 1, a failed game.
     """
-    b = batch.target.shape[0]
-    m = batch.context_feats.shape[1]
+    steps = play.steps
+    b, m = batch.context_feats.shape[:2]
     size = batch.sketch.shape[-1]
     dev = batch.sketch.device
     coords = coord_planes(size, dev)
     canvas = batch.sketch.new_zeros(b, 1, size, size)
     with torch.no_grad():
         prev_f = agents.embed(canvas[:1]).expand(b, -1)  # f_R(C_0): every blank canvas is alike
-    keys = agents.receiver.context_keys(batch.context_feats)
-    value_params = _frozen(agents.value) if with_values else None
+    view = agents.view
+    fresh = agents.fresh_views
+    keys = None if fresh else agents.receiver.context_keys(view(batch.context_feats))
+    value_params = _frozen(agents.value) if play.with_values else None
     ended = torch.zeros(b, dtype=torch.bool, device=dev)
     final = canvas
     rec: dict[str, list[torch.Tensor]] = {
-        k: [] for k in ("probs", "act", "done", "rew", "val", "nval", "kway")
+        k: [] for k in ("probs", "act", "done", "rew", "val", "fval", "kway", "kall", "canv")
     }
 
     def draw(canvas: torch.Tensor, t: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """The sender's step t on ``canvas``: the new canvas and its f_R features."""
-        with torch.set_grad_enabled(grad_sender and torch.is_grad_enabled()):
+        """The sender's step t on ``canvas``: the new canvas and its f_R trunk features."""
+        with torch.set_grad_enabled(play.grad_sender and torch.is_grad_enabled()):
             mu = agents.sender(sender_planes(canvas, batch.sketch, t, steps, coords))
-            canvas_next = agents.renderer(canvas, explore(mu, noise, generator))
+            canvas_next = agents.renderer(canvas, explore(mu, play.noise, generator))
             return canvas_next, agents.embed(canvas_next)
 
-    def next_value(prev_f: torch.Tensor, cur_f: torch.Tensor) -> torch.Tensor:
+    def frozen_value(prev_f: torch.Tensor, cur_f: torch.Tensor) -> torch.Tensor:
         """v_phi with its parameters frozen, its inputs not detached (the actor's term)."""
-        ctx = (batch.context_feats, batch.sender_feats, prev_f, cur_f)
+        ctx = (view(batch.context_feats), view(batch.sketch_feats), view(prev_f), view(cur_f))
         return functional_call(agents.value, value_params, ctx)
 
     for t in range(steps):
         canvas_next, cur_f = draw(canvas, t)
-        logits = agents.receiver.logits(keys, prev_f, cur_f)
+        k = agents.receiver.context_keys(view(batch.context_feats)) if fresh else keys
+        logits = agents.receiver.logits(k, view(prev_f), view(cur_f))
+        rec["kway"].append(logits[:, :m].detach().argmax(-1))
+        rec["kall"].append(logits.detach().argmax(-1))
         last = t == steps - 1
-        if not early_decision:
-            allowed = torch.zeros(m + 1, dtype=torch.bool, device=dev)
-            allowed[:m] = last
-            allowed[m] = not last
+        if not play.early_decision:
+            allowed = torch.ones(m + 1, dtype=torch.bool, device=dev)
+            if not last:
+                allowed[:m] = False  # a forced wait: pi_R = (0, .., 0, 1), no gradient
+            elif play.must_choose_last:
+                allowed[m] = False
             logits = logits.masked_fill(~allowed, float("-inf"))
         probs = torch.softmax(logits, -1)
-        if sample:
+        if play.sample:
             act = torch.multinomial(probs.detach(), 1, generator=generator)[:, 0]
         else:
             act = probs.detach().argmax(-1)
         choose = act != m
         done = ~ended & (choose | last)
-        timeout = done & ~choose  # waited through the last step: a failure
+        reward = torch.where(done & choose, (act == batch.target).float() * 2 - 1, 0.0)
         rec["probs"].append(probs)
         rec["act"].append(act)
         rec["done"].append(done)
-        correct = act == batch.target
-        reward = torch.where(done & choose, correct.float() * 2 - 1, 0.0)
-        rec["rew"].append(torch.where(timeout, timeout_reward, reward))
-        rec["kway"].append(logits[:, :m].detach().argmax(-1))
-        if with_values:
-            rec["nval"].append(next_value(prev_f, cur_f))
-            rec["val"].append(
-                agents.value(
-                    batch.context_feats, batch.sender_feats, prev_f.detach(), cur_f.detach()
-                )
-            )
+        rec["rew"].append(torch.where(done & ~choose, timeout_reward, reward))
+        if play.keep_canvases:
+            rec["canv"].append(canvas_next.detach())
+        if play.with_values:
+            rec["fval"].append(frozen_value(prev_f, cur_f))
+            feats = (batch.context_feats, batch.sketch_feats, prev_f.detach(), cur_f.detach())
+            rec["val"].append(agents.value(*(view(f) for f in feats)))
         final = torch.where(done[:, None, None, None], canvas_next.detach(), final)
-        was_ended = ended
         ended = ended | done
         # As in the reference, a step's strokes get their gradient through this step's canvas
         # alone: the next step starts from a detached canvas (and its features).
         canvas, prev_f = canvas_next.detach(), cur_f.detach()
-        if stop_early and bool(was_ended.all()) and not last:
-            break  # every game ended before this step, which bootstrapped their waiting
-    if with_values and bootstrap_last and len(rec["probs"]) == steps:
-        rec["nval"].append(next_value(prev_f, draw(canvas, steps)[1]))  # v_phi(X_T)
-    return _finish(rec, final, steps, batch.target, with_values)
+        if not play.record_all and not last and bool(ended.all()):
+            break  # [ref]: no game left to play
+    extra = None
+    if play.with_values and (len(rec["probs"]) < steps or play.bootstrap_last):
+        extra = frozen_value(prev_f, draw(canvas, len(rec["probs"]))[1])  # v_phi(X_R)
+    return _finish(rec, final, steps, batch.target, extra)
 
 
-def _finish(rec, final, steps, target, with_values) -> Rollout:
+def _finish(rec, final, steps, target, extra) -> Rollout:
     stack = {k: torch.stack(v, 1) for k, v in rec.items() if v}
-    values = next_values = None
-    if with_values:
-        values = stack["val"]
-        # v_phi(X_{t+1}) is the value computed at step t + 1; past the last step T - 1, 0
-        # unless the rollout drew step T for it (bootstrap_last).
-        nv = stack["nval"]
-        pad = torch.zeros_like(nv[:, :1])
-        next_values = torch.cat([nv[:, 1:], pad], 1)[:, : stack["probs"].shape[1]]
-    out = Rollout(
-        stack["probs"],
-        stack["act"],
-        stack["done"],
-        stack["rew"],
-        values,
-        next_values,
-        stack["kway"],
-        final,
-        steps,
+    values = frozen = next_values = None
+    if "fval" in stack:
+        values, frozen = stack["val"], stack["fval"]
+        last = extra[:, None] if extra is not None else torch.zeros_like(frozen[:, :1])
+        next_values = torch.cat([frozen[:, 1:], last], 1)
+    return Rollout(
+        probs=stack["probs"],
+        actions=stack["act"],
+        done=stack["done"],
+        rewards=stack["rew"],
+        values=values,
+        frozen_values=frozen,
+        next_values=next_values,
+        kway=stack["kway"],
+        kway_all=stack["kall"],
+        final_canvas=final,
+        steps=steps,
+        target=target,
+        canvases=stack.get("canv"),
     )
-    out.target_ = target
-    return out

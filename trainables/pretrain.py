@@ -30,6 +30,7 @@ KEY_FIELDS = (
     "strokes_per_step",
     "max_steps",
     "sender_width",
+    "sender_norm",
     "line_width",
     "curve_samples",
     "pretrain_iterations",
@@ -128,7 +129,10 @@ def reconstruction(
     line (precision) and target line pixels within ``tol`` px of a stroke (recall).
     ``recall_by_step``: the recall after each step, how the drawing grows over the T steps.
     """
+    was = sender.training
+    sender.eval()  # BatchNorm's running statistics, as the game uses them
     canvases = draw(sender, renderer, sketches, steps)
+    sender.train(was)
     by_step = [_match(c, sketches, tol) for c in canvases]
     return {
         "l2": F.mse_loss(canvases[-1], sketches).item(),

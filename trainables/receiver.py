@@ -11,12 +11,14 @@ from torch import nn
 
 
 class Receiver(nn.Module):
-    def __init__(self, feat_dim: int, embed_dim: int = 100, wait_bias: float = 0.0):
+    def __init__(
+        self, feat_dim: int, embed_dim: int = 100, wait_bias: float = 0.0, scaled: bool = False
+    ):
         super().__init__()
         self.wait_bias = float(wait_bias)  # a fixed offset of the wait logit, not learned
         self.key = nn.Linear(feat_dim, embed_dim, bias=False)  # g_R^K
         self.query = nn.Linear(feat_dim, embed_dim, bias=False)  # g_R^Q
-        self.scale = embed_dim**-0.5
+        self.scale = embed_dim**-0.5 if scaled else 1.0
 
     def context_keys(self, context_feats: torch.Tensor) -> torch.Tensor:
         """context_feats: [B, M, D] -> keys [B, M, E], computed once per game."""
@@ -28,10 +30,12 @@ class Receiver(nn.Module):
         """keys [B, M, E], canvas features [B, D] -> logits [B, M + 1] (last = wait)."""
         k = torch.cat([keys, self.key(prev_feats)[:, None]], 1)  # [B, M+1, E]
         q = self.query(cur_feats)  # [B, E]
-        # Scaled by 1/sqrt(E), a reparametrisation of the paper's dot product: with raw f_R
-        # features (|f| ~ 75 for EfficientNet-Lite0) the unscaled initial logits spread over
-        # ~13 nats, the softmax saturates, and the expected reward's gradient vanishes.
-        logits = torch.einsum("bme,be->bm", k, q) * self.scale
+        # [ref]: the raw dot product. ``scaled`` (ours, AgentConfig.scale_logits) multiplies it
+        # by 1/sqrt(E), a reparametrisation that keeps large f_R features from saturating the
+        # initial softmax.
+        logits = torch.einsum("bme,be->bm", k, q)
+        if self.scale != 1.0:
+            logits = logits * self.scale
         if self.wait_bias:
             logits = torch.cat([logits[:, :-1], logits[:, -1:] + self.wait_bias], 1)
         return logits

@@ -13,20 +13,27 @@ from torch import nn
 IN_PLANES = 5
 
 
-def _norm(ch: int) -> nn.GroupNorm:
-    # GroupNorm, not BatchNorm: a game's strokes must not depend on the rest of the batch.
+NORMS = ("batch", "group")
+
+
+def _norm(ch: int, kind: str) -> nn.Module:
+    # batch [ref]: Learning to Paint's BatchNorm, trained in pretraining and frozen (eval) in
+    # the game, so a game's strokes never depend on the rest of its batch. group (ours):
+    # GroupNorm, batch-independent in pretraining too.
+    if kind == "batch":
+        return nn.BatchNorm2d(ch)
     return nn.GroupNorm(min(8, ch // 4) or 1, ch)
 
 
 class BasicBlock(nn.Module):
-    def __init__(self, cin: int, cout: int, stride: int):
+    def __init__(self, cin: int, cout: int, stride: int, norm: str):
         super().__init__()
         self.conv1 = nn.Conv2d(cin, cout, 3, stride, 1, bias=False)
-        self.n1 = _norm(cout)
+        self.n1 = _norm(cout, norm)
         self.conv2 = nn.Conv2d(cout, cout, 3, 1, 1, bias=False)
-        self.n2 = _norm(cout)
+        self.n2 = _norm(cout, norm)
         self.skip = (
-            nn.Sequential(nn.Conv2d(cin, cout, 1, stride, bias=False), _norm(cout))
+            nn.Sequential(nn.Conv2d(cin, cout, 1, stride, bias=False), _norm(cout, norm))
             if stride != 1 or cin != cout
             else nn.Identity()
         )
@@ -39,19 +46,34 @@ class BasicBlock(nn.Module):
 class Sender(nn.Module):
     """g_S: planes [B, 5, H, W] -> stroke means mu [B, S, 6] in (0, 1)."""
 
-    def __init__(self, strokes: int = 5, width: int = 64):
+    def __init__(self, strokes: int = 5, width: int = 64, norm: str = "batch"):
         super().__init__()
         self.strokes = strokes
+        self.norm_frozen = False
         w = width
         self.stem = nn.Sequential(
-            nn.Conv2d(IN_PLANES, w, 3, 2, 1, bias=False), _norm(w), nn.ReLU(), nn.MaxPool2d(3, 2, 1)
+            nn.Conv2d(IN_PLANES, w, 3, 2, 1, bias=False), _norm(w, norm), nn.ReLU(),
+            nn.MaxPool2d(3, 2, 1),
         )
         layers, cin = [], w
         for cout, stride in ((w, 1), (2 * w, 2), (4 * w, 2), (8 * w, 2)):
-            layers += [BasicBlock(cin, cout, stride), BasicBlock(cout, cout, 1)]
+            layers += [BasicBlock(cin, cout, stride, norm), BasicBlock(cout, cout, 1, norm)]
             cin = cout
         self.layers = nn.Sequential(*layers)
         self.head = nn.Linear(cin, strokes * 6)
+
+    def freeze_norm(self) -> Sender:
+        """BatchNorm in eval from now on, whatever ``.train()`` says (the game [ref])."""
+        self.norm_frozen = True
+        return self.train(self.training)
+
+    def train(self, mode: bool = True) -> Sender:
+        super().train(mode)
+        if self.norm_frozen:
+            for m in self.modules():
+                if isinstance(m, nn.BatchNorm2d):
+                    m.eval()
+        return self
 
     def forward(self, planes: torch.Tensor) -> torch.Tensor:
         planes = planes.contiguous(memory_format=torch.channels_last)  # faster convs on CPU/GPU

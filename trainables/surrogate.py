@@ -1,12 +1,31 @@
 """The learning objectives (SPEC section 3; paper eqs. 3-6, Algorithm 1) as pure functions.
 
 Shapes: B games, R recorded steps, M context images. A game is *live* at step t if it had not
-ended before t; it ends at the step its receiver chooses, or at the last step T - 1.
+ended before t; it ends at the step its receiver chooses, or at the last step T - 1 (a
+timeout). A rollout records steps until every game has ended [ref], so R <= T.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
+
+
+@dataclass(frozen=True)
+class WaitRule:
+    """How waiting is priced: the one place that says it (docs/fidelity.md, row "waiting").
+
+    ``timeout_reward``: the reward of waiting through the last step T - 1 (a failed game); the
+    returns see it. ``bootstrap_last``: the actor values that last wait by gamma v_phi(X_T)
+    instead of by ``timeout_reward`` [ref: timeout_reward 0, bootstrap_last true].
+    ``mask_ended``: steps after a game ended are left out of the means (ours); [ref] averages
+    over every (game, step) recorded, an ended game's wait valued gamma v_phi at that step.
+    """
+
+    timeout_reward: float = 0.0
+    bootstrap_last: bool = True
+    mask_ended: bool = False
 
 
 def choice_rewards(target: torch.Tensor, num_choices: int) -> torch.Tensor:
@@ -15,40 +34,59 @@ def choice_rewards(target: torch.Tensor, num_choices: int) -> torch.Tensor:
     return 2.0 * onehot - 1.0
 
 
-def lambda_returns(
-    rewards: torch.Tensor,  # [B, R] r_t: +-1 at a choice, 0 on wait
-    next_values: torch.Tensor,  # [B, R] v_phi(X_{t+1}); 0 past the last step T - 1
-    done: torch.Tensor,  # [B, R] bool: the game ends at t (choice, or wait at T - 1)
-    gamma: float,
-    lam: float,
-) -> torch.Tensor:
-    """G_t = r_t if the game ends at t, else r_t + gamma((1 - lam) v(X_{t+1}) + lam G_{t+1})."""
-    steps = rewards.shape[1]
-    out = [rewards[:, -1]]
-    for t in range(steps - 2, -1, -1):
-        cont = rewards[:, t] + gamma * ((1 - lam) * next_values[:, t] + lam * out[-1])
-        out.append(torch.where(done[:, t], rewards[:, t], cont))
-    return torch.stack(out[::-1], 1)
-
-
 def live_mask(done: torch.Tensor) -> torch.Tensor:
     """[B, R] bool: steps up to and including the one where the game ended."""
     ended_before = torch.cumsum(done.long(), 1) - done.long()
     return ended_before == 0
 
 
-def continuation(
-    returns: torch.Tensor, next_values: torch.Tensor, done: torch.Tensor
+def lambda_returns(
+    rewards: torch.Tensor,  # [B, R] r_t: +-1 at a choice, the timeout reward, 0 on wait
+    next_values: torch.Tensor,  # [B, R] v_phi(X_{t+1})
+    done: torch.Tensor,  # [B, R] bool: the game ends at t (choice, or wait at T - 1)
+    values: torch.Tensor,  # [B, R] v_phi(X_t): the return of a step after the game ended [ref]
+    gamma: float,
+    lam: float,
 ) -> torch.Tensor:
-    """What waiting at t is worth: G_{t+1} where the game went on, v_phi(X_{t+1}) where it ended."""
-    nxt = torch.cat([returns[:, 1:], torch.zeros_like(returns[:, :1])], 1)
-    return torch.where(done, next_values, nxt)
+    """G_t = r_t where the game ends at t (or at the last recorded step), v_phi(X_t) where it
+    had ended before, else r_t + gamma ((1 - lam) v_phi(X_{t+1}) + lam G_{t+1})."""
+    live = live_mask(done)
+    out = [torch.where(live[:, -1], rewards[:, -1], values[:, -1])]
+    for t in range(rewards.shape[1] - 2, -1, -1):
+        cont = rewards[:, t] + gamma * ((1 - lam) * next_values[:, t] + lam * out[-1])
+        g = torch.where(done[:, t], rewards[:, t], cont)
+        out.append(torch.where(live[:, t], g, values[:, t]))
+    return torch.stack(out[::-1], 1)
+
+
+def price_waiting(
+    rewards: torch.Tensor,  # [B, R]
+    done: torch.Tensor,  # [B, R]
+    values: torch.Tensor,  # [B, R] v_phi(X_t), parameters frozen, inputs live
+    next_values: torch.Tensor,  # [B, R] v_phi(X_{t+1}); at R - 1 the extra step's, or 0
+    reached_last: bool,  # the recording reached step T - 1
+    gamma: float,
+    lam: float,
+    rule: WaitRule,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """(returns G [B, R], the value of waiting at each step [B, R]).
+
+    Waiting at t < R - 1 is worth gamma G_{t+1} (for a game that ended at t, G_{t+1} is
+    v_phi(X_{t+1})); at the last recorded step gamma v_phi(X_R), except at step T - 1 without
+    ``bootstrap_last``, where it is the timeout reward.
+    """
+    returns = lambda_returns(rewards, next_values, done, values, gamma, lam)
+    if reached_last and not rule.bootstrap_last:
+        last = torch.full_like(next_values[:, -1:], rule.timeout_reward)
+    else:
+        last = gamma * next_values[:, -1:]
+    return returns, torch.cat([gamma * returns[:, 1:], last], 1)
 
 
 def expected_value(
     probs: torch.Tensor,  # [B, R, M + 1] pi_R, last = wait
     target: torch.Tensor,  # [B]
-    wait_value: torch.Tensor,  # [B, R] what waiting is worth: gamma G_{t+1} (see continuation)
+    wait_value: torch.Tensor,  # [B, R] what waiting is worth (price_waiting)
 ) -> torch.Tensor:
     """eq. 3: V_t = sum_j pi_R(j) r_j + pi_R(wait) gamma G_{t+1}, analytic over pi_R: [B, R]."""
     m = probs.shape[-1] - 1
@@ -66,26 +104,27 @@ def surrogate_losses(
     target: torch.Tensor,  # [B]
     rewards: torch.Tensor,  # [B, R]
     done: torch.Tensor,  # [B, R]
-    next_values: torch.Tensor,  # [B, R] v_phi(X_{t+1}), differentiable in its inputs
+    frozen_values: torch.Tensor,  # [B, R] v_phi(X_t), parameters frozen, inputs live
+    next_values: torch.Tensor,  # [B, R] v_phi(X_{t+1}), likewise
     values: torch.Tensor,  # [B, R] v_phi(X_t) for the regression (inputs detached)
+    reached_last: bool,
     gamma: float,
     lam: float,
-    timeout_reward: float | None = None,
+    rule: WaitRule,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """(actor loss = -mean V_t over live steps, value loss = MSE(v_phi(X_t), G_t detached)).
+    """(actor loss = -mean V_t, value loss = 0.5 mean (v_phi(X_t) - G_t)^2, G_t detached [ref]).
 
-    ``timeout_reward``: when the last recorded step is the game's last step T - 1, waiting
-    there ends the game as a failure with this reward instead of a discounted future.
+    The means run over live steps with ``rule.mask_ended``, else over all B x R [ref].
     """
-    live = live_mask(done)
-    returns = lambda_returns(rewards, next_values, done, gamma, lam)
-    wait = gamma * continuation(returns, next_values, done)
-    if timeout_reward is not None:
-        wait = torch.cat([wait[:, :-1], torch.full_like(wait[:, -1:], timeout_reward)], 1)
+    returns, wait = price_waiting(
+        rewards, done, frozen_values, next_values, reached_last, gamma, lam, rule
+    )
     v = expected_value(probs, target, wait)
-    actor = -masked_mean(v, live)
-    value = masked_mean((values - returns.detach()) ** 2, live)
-    return actor, value
+    sq = 0.5 * (values - returns.detach()) ** 2  # a unit Normal's negative log-prob [ref]
+    if rule.mask_ended:
+        live = live_mask(done)
+        return -masked_mean(v, live), masked_mean(sq, live)
+    return -v.mean(), sq.mean()
 
 
 def reinforce_final(log_prob: torch.Tensor, reward: torch.Tensor) -> torch.Tensor:
@@ -95,14 +134,15 @@ def reinforce_final(log_prob: torch.Tensor, reward: torch.Tensor) -> torch.Tenso
 
 def reinforce_cumulative(
     log_probs: torch.Tensor,  # [B, R] log pi_R(a_t) of the sampled actions
-    rewards: torch.Tensor,  # [B, R]
-    done: torch.Tensor,  # [B, R]
+    rewards: torch.Tensor,  # [B, R], 0 after a game ended
     gamma: float,
 ) -> torch.Tensor:
-    """cumulative [ref]: -mean over live steps of log pi_R(a_t) sum_{n>=t} gamma^{n-t} r_n."""
+    """cumulative [ref]: -(1/B) sum_{b, t} log pi_R(a_t) sum_{n>=t} gamma^{n-t} r_n.
+
+    A step after its game ended has no reward to come, so it adds nothing."""
     steps = rewards.shape[1]
     ret = [rewards[:, -1]]
     for t in range(steps - 2, -1, -1):
         ret.append(rewards[:, t] + gamma * ret[-1])
     returns = torch.stack(ret[::-1], 1)
-    return -masked_mean(log_probs * returns, live_mask(done))
+    return -(log_probs * returns).sum(1).mean()

@@ -18,8 +18,13 @@ import torch
 from trainables.agents import build_agents, features, to_tensor_images
 from trainables.columns import METRIC_COLUMNS
 from trainables.config import TrialConfig
-from trainables.game import Batch, Rollout, rollout
-from trainables.surrogate import reinforce_cumulative, reinforce_final, surrogate_losses
+from trainables.game import Batch, Play, Rollout, rollout
+from trainables.surrogate import (
+    WaitRule,
+    reinforce_cumulative,
+    reinforce_final,
+    surrogate_losses,
+)
 
 SPLITS = ("seen", "unseen_instance", "unseen_class")
 KSTEPS = (1, 3, 5, 7)
@@ -51,6 +56,24 @@ TEST_CHUNK = 64
 """Test games played at once: 256 raised a quick trial's peak memory by ~380 MB."""
 
 
+def lr_schedule(o, i: int) -> tuple[float, float]:
+    """(sender, receiver) lr at 0-based iteration i of OptimConfig ``o`` (Trial.lrs) [ref]."""
+    if i <= o.warmup:
+        warm = o.sender_lr * i / o.warmup if o.warmup else o.sender_lr
+        return warm, o.lr
+    # [ref] decays while the receiver's current lr (set the iteration before) is above the
+    # floor: the last decayed iteration is the first whose receiver lr is at or below it.
+    if o.lr <= o.receiver_lr_floor:
+        stop = o.warmup
+    elif o.receiver_decay >= 1:
+        stop = i
+    else:
+        k_floor = math.log(o.receiver_lr_floor / o.lr) / math.log(o.receiver_decay)
+        stop = o.warmup + max(1, math.ceil(k_floor * o.decay_every - 1e-9))
+    k = (min(i, stop) - o.warmup) / o.decay_every
+    return o.sender_lr * o.sender_decay**k, o.lr * o.receiver_decay**k
+
+
 class Trial:
     """Everything a trial needs to continue: weights, optimisers, schedules, RNGs, iteration."""
 
@@ -69,6 +92,7 @@ class Trial:
 
             sender_init = pretrained_sender(cfg, dataset=self.ds)
         self.agents.sender.load_state_dict(torch.load(io.BytesIO(sender_init), weights_only=True))
+        self.agents.sender.freeze_norm()  # BatchNorm as pretrained, in eval for the game [ref]
         self.splits = {s: self._split_tensors(getattr(self.ds, s)) for s in SPLITS}
         a = self.agents
         o = cfg.optim
@@ -78,9 +102,10 @@ class Trial:
         self.data_gen = torch.Generator().manual_seed(cfg.seed)
         self.play_gen = torch.Generator(self.device).manual_seed(cfg.seed + 1)
         self.iteration = 0
-        s = cfg.game.setting
-        self.train_sender = s not in ("sender-fixed", "retrieve")
-        self.early_decision = s not in ("max-step", "retrieve")
+        self.train_sender = cfg.rules.sender_trained
+        self.early_decision = cfg.rules.early_decision
+        g = cfg.game
+        self.rule = WaitRule(g.timeout_reward, g.bootstrap_last, g.mask_ended)
 
     # ---------------------------------------------------------------- data
     def _split_tensors(self, split) -> dict[str, torch.Tensor]:
@@ -91,15 +116,19 @@ class Trial:
         by_class = torch.stack([torch.nonzero(labels == c)[:, 0] for c in classes])  # [C, n]
         return {
             "feats": features(self.agents.embed, imgs),
+            "sketch_feats": features(self.agents.embed, sk),
             "sketch": sk,
             "labels": labels,
             "by_class": by_class,
         }
 
     def _batch(self, split: str, size: int, gen: torch.Generator) -> Batch:
-        """Random games: 3 distinct classes, a random target slot, I_S another instance."""
-        sp = self.splits[split]
-        by_class = sp["by_class"]
+        return self.make_batch(split, *self.sample_games(split, size, gen))
+
+    def sample_games(self, split: str, size: int, gen: torch.Generator):
+        """Random games of ``split``: (sender image [B], context [B, M], target slot [B]),
+        indices into the split; M distinct classes, a random target slot."""
+        by_class = self.splits[split]["by_class"]
         c, n = by_class.shape
         m = self.cfg.game.num_choices
         classes = torch.rand(size, c, generator=gen).argsort(1)[:, :m]  # [B, M] distinct
@@ -108,26 +137,27 @@ class Trial:
         ctx = by_class[classes, inst]  # [B, M] indices into the split
         t_cls = classes.gather(1, target[:, None])[:, 0]
         t_inst = inst.gather(1, target[:, None])[:, 0]
-        s_inst = (t_inst + 1 + torch.randint(0, n - 1, (size,), generator=gen)) % n
-        return self._make_batch(sp, by_class[t_cls, s_inst], ctx, target)
+        if self.cfg.game.sender_image_distinct:
+            s_inst = (t_inst + 1 + torch.randint(0, n - 1, (size,), generator=gen)) % n
+        else:  # [ref]: drawn apart from the target image, the same one time in n
+            s_inst = torch.randint(0, n, (size,), generator=gen)
+        return by_class[t_cls, s_inst], ctx, target
 
-    def _make_batch(self, sp, sender_idx, ctx_idx, target) -> Batch:
-        dev = self.device
+    def make_batch(self, split: str, sender_idx, ctx_idx, target) -> Batch:
+        """Games of ``split`` from indices: the sender's image [B], the context [B, M]."""
+        sp, dev = self.splits[split], self.device
         sender_idx, ctx_idx = sender_idx.to(dev), ctx_idx.to(dev)
         return Batch(
-            sp["sketch"][sender_idx], sp["feats"][sender_idx], sp["feats"][ctx_idx], target.to(dev)
+            sp["sketch"][sender_idx], sp["sketch_feats"][sender_idx], sp["feats"][ctx_idx],
+            target.to(dev),
         )
 
     # ---------------------------------------------------------------- schedules
     def lrs(self, i: int) -> tuple[float, float]:
-        """(sender, receiver) learning rates at 0-based iteration i [ref]."""
-        o = self.cfg.optim
-        if i < o.warmup:
-            sender = o.sender_lr * (i + 1) / o.warmup if self.train_sender else o.sender_lr
-            return sender, o.lr
-        k = (i - o.warmup) / o.decay_every
-        receiver = o.lr * o.receiver_decay**k
-        return o.sender_lr * o.sender_decay**k, max(receiver, min(o.lr, o.receiver_lr_floor))
+        """(sender, receiver) learning rates at 0-based iteration i, set before its step [ref]:
+        the sender warms up as sender_lr * i / warmup; after warmup both decay, until the
+        iteration after the receiver's lr first falls to the floor, when both stay."""
+        return lr_schedule(self.cfg.optim, i)
 
     # ---------------------------------------------------------------- training
     def train_step(self) -> dict[str, float]:
@@ -138,23 +168,20 @@ class Trial:
                 g["lr"] = lr
         start = time.perf_counter()
         batch = self._batch("seen", cfg.optim.batch_size, self.data_gen)
-        setting = cfg.game.setting
-        surrogate = setting not in ("retrieve", "cumulative")
+        rules = cfg.rules
+        play = Play(
+            cfg.steps,
+            early_decision=rules.early_decision,
+            must_choose_last=cfg.game.must_choose_last,
+            noise=cfg.agent.sender_noise,
+            sample=True,
+            with_values=rules.learns_value,
+            grad_sender=rules.sender_trained,
+            bootstrap_last=cfg.game.bootstrap_last,
+        )
+        a.train()  # f_R's dropout on, in every training forward [ref]
         try:
-            ro = rollout(
-                a,
-                batch,
-                cfg.steps,
-                early_decision=self.early_decision,
-                noise=cfg.agent.sender_noise,
-                sample=True,
-                with_values=surrogate,
-                grad_sender=self.train_sender,
-                stop_early=self.device.type == "cpu",
-                timeout_reward=cfg.game.timeout_reward,
-                bootstrap_last=cfg.game.bootstrap_last,
-                generator=self.play_gen,
-            )
+            ro = rollout(a, batch, play, self.play_gen, cfg.game.timeout_reward)
         except RuntimeError as e:  # torch.multinomial refuses NaN/inf probabilities (CPU)
             if "probability tensor" not in str(e):
                 raise
@@ -162,13 +189,14 @@ class Trial:
                 f"receiver probabilities are not finite at iteration {self.iteration + 1} "
                 f"({trial_name(self.cfg)}): lower lr or check the data"
             ) from None
-        actor, value = self._losses(ro, batch)
+        actor, value = self.losses(ro)
         self._check("actor_loss", actor)
         self._check("value_loss", value)
-        self.optimise(actor, value, surrogate)
+        self.optimise(actor, value)
         return {
             "train_acc": ro.correct.float().mean().item(),
             "train_steps": ro.game_steps.float().mean().item(),
+            "train_wait_first": ro.probs[:, 0, -1].mean().item(),
             "actor_loss": actor.item(),
             "value_loss": value.item(),
             "lr_sender": lr_s if self.train_sender else 0.0,
@@ -176,34 +204,36 @@ class Trial:
             "iter_time_s": time.perf_counter() - start,
         }
 
-    def _losses(self, ro: Rollout, batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:
+    def losses(self, ro: Rollout) -> tuple[torch.Tensor, torch.Tensor]:
+        """(actor loss, value loss) of a training rollout under this setting's objective."""
         g = self.cfg.game
         zero = ro.probs.new_zeros(())
-        if g.setting == "retrieve":
+        objective = self.cfg.rules.objective
+        if objective == "reinforce_final":
             last = ro.probs[:, -1].gather(1, ro.actions[:, -1:])[:, 0]
             return reinforce_final(torch.log(last.clamp_min(1e-12)), ro.rewards[:, -1]), zero
-        if g.setting == "cumulative":
+        if objective == "reinforce_cumulative":
             p = ro.probs.gather(2, ro.actions[..., None])[..., 0]
-            return reinforce_cumulative(
-                torch.log(p.clamp_min(1e-12)), ro.rewards, ro.done, g.gamma
-            ), zero
-        final = ro.probs.shape[1] == ro.steps  # the recording reached step T - 1
-        timeout = g.timeout_reward if final and not g.bootstrap_last else None
+            return reinforce_cumulative(torch.log(p.clamp_min(1e-12)), ro.rewards, g.gamma), zero
         return surrogate_losses(
-            ro.probs, batch.target, ro.rewards, ro.done, ro.next_values, ro.values, g.gamma,
-            g.lam, timeout,
+            ro.probs, ro.target, ro.rewards, ro.done, ro.frozen_values, ro.next_values,
+            ro.values, ro.reached_last, g.gamma, g.lam, self.rule,
         )
 
-    def optimise(self, actor: torch.Tensor, value: torch.Tensor, surrogate: bool) -> None:
-        """Back-propagate both losses, step the optimisers of the parts that learn, count it."""
+    def optimise(self, actor: torch.Tensor, value: torch.Tensor) -> None:
+        """Back-propagate both losses, step the optimisers of the parts that learn, count it.
+
+        One backward for both: [ref] steps the actor first and then fits v_phi in its own
+        backward, which is the same update, since v_phi's parameters are frozen in the actor
+        loss, the value loss sees detached canvases, and v_phi is stepped after either way."""
         for opt in (self.opt_sender, self.opt_receiver, self.opt_value):
             opt.zero_grad(set_to_none=True)
-        (actor + value).backward()  # value's params see only the value loss (frozen in actor)
+        (actor + value).backward()
         self._check_grads()
         if self.train_sender:
             self.opt_sender.step()
         self.opt_receiver.step()
-        if surrogate:
+        if self.cfg.rules.learns_value:
             self.opt_value.step()
         self.iteration += 1
 
@@ -225,25 +255,46 @@ class Trial:
 
     # ---------------------------------------------------------------- evaluation
     @torch.no_grad()
-    def _play(self, batch: Batch) -> Rollout:
-        return rollout(self.agents, batch, self.cfg.steps, early_decision=self.early_decision,
-                       timeout_reward=self.cfg.game.timeout_reward)
+    def play(self, batch: Batch, keep_canvases: bool = False) -> Rollout:
+        """Greedy games, dropout off, every step recorded (for the probes)."""
+        cfg = self.cfg
+        play = Play(
+            cfg.steps,
+            early_decision=cfg.rules.early_decision,
+            must_choose_last=cfg.game.must_choose_last,
+            record_all=True,
+            keep_canvases=keep_canvases,
+        )
+        self.agents.eval()
+        try:
+            return rollout(self.agents, batch, play, timeout_reward=cfg.game.timeout_reward)
+        finally:
+            self.agents.train()
 
     def validate(self) -> dict[str, float]:
-        """10 (val_batches) random seen batches, greedy; the k-step probe from the same games."""
+        """10 (val_batches) random seen batches, greedy; the k-step probes from the same games:
+        ``val_acc_k`` the argmax among the M images, ``val_ref_acc_k`` over all M + 1 actions,
+        a wait counting as a failure [ref]."""
         gen = torch.Generator().manual_seed(self.cfg.seed * 1_000_003 + self.iteration)
-        acc, steps, kway = [], [], {k: [] for k in KSTEPS}
+        acc, steps, wait = [], [], []
+        kway: dict[str, list[float]] = {f"{p}_{k}": [] for p in ("val_acc", "val_ref_acc")
+                                        for k in KSTEPS}
         for _ in range(self.cfg.val_batches):
             batch = self._batch("seen", self.cfg.optim.batch_size, gen)
-            ro = self._play(batch)
+            ro = self.play(batch)
             acc.append(ro.correct.float().mean().item())
             steps.append(ro.game_steps.float().mean().item())
+            wait.append(ro.probs[:, 0, -1].mean().item())
             for k in KSTEPS:
                 if k <= ro.kway.shape[1]:
-                    kway[k].append((ro.kway[:, k - 1] == batch.target).float().mean().item())
-        out = {"val_acc": float(np.mean(acc)), "val_steps": float(np.mean(steps))}
-        for k in KSTEPS:
-            out[f"val_acc_{k}"] = float(np.mean(kway[k])) if kway[k] else math.nan
+                    hit = ro.kway[:, k - 1] == batch.target
+                    kway[f"val_acc_{k}"].append(hit.float().mean().item())
+                    hit = ro.kway_all[:, k - 1] == batch.target
+                    kway[f"val_ref_acc_{k}"].append(hit.float().mean().item())
+        out = {"val_acc": float(np.mean(acc)), "val_steps": float(np.mean(steps)),
+               "val_wait_first": float(np.mean(wait))}
+        for name, v in kway.items():
+            out[name] = float(np.mean(v)) if v else math.nan
         return out
 
     def test(self, games: dict[str, dict[str, np.ndarray]]) -> tuple[list[dict], dict]:
@@ -256,13 +307,13 @@ class Trial:
             cor, stp, canv = [], [], []
             for lo in range(0, n, TEST_CHUNK):
                 sl = slice(lo, lo + TEST_CHUNK)
-                batch = self._make_batch(
-                    sp,
+                batch = self.make_batch(
+                    split,
                     torch.as_tensor(g["sender"][sl]).long(),
                     torch.as_tensor(g["context"][sl]).long(),
                     torch.as_tensor(g["target"][sl]).long(),
                 )
-                ro = self._play(batch)
+                ro = self.play(batch)
                 cor.append(ro.correct.cpu())
                 stp.append(ro.game_steps.cpu())
                 canv.append(ro.final_canvas[:, 0].cpu())
@@ -299,6 +350,8 @@ class Trial:
             "opt_value": self.opt_value.state_dict(),
             "data_gen": self.data_gen.get_state(),
             "play_gen": self.play_gen.get_state(),
+            "torch_rng": torch.get_rng_state(),  # dropout's masks
+            "cuda_rng": torch.cuda.get_rng_state() if self.device.type == "cuda" else None,
             "config": self.cfg.to_flat(),
         }
         buf = io.BytesIO()
@@ -317,6 +370,10 @@ class Trial:
         self.opt_value.load_state_dict(st["opt_value"])
         self.data_gen.set_state(st["data_gen"])
         self.play_gen.set_state(st["play_gen"])
+        if "torch_rng" in st:
+            torch.set_rng_state(st["torch_rng"])
+        if st.get("cuda_rng") is not None and self.device.type == "cuda":
+            torch.cuda.set_rng_state(st["cuda_rng"])
         self.iteration = int(st["iteration"])
 
 
@@ -347,7 +404,8 @@ def run_trial(
     if state is not None:
         trial.load_bytes(state)
     sink.start(trial.iteration, cfg.to_flat())
-    games = {s: test_games(trial.ds, s) for s in SPLITS}
+    m = cfg.game.num_choices
+    games = {s: test_games(trial.ds, s, num_choices=m) for s in SPLITS}
     ident = _ident(cfg)
     last: dict[str, float] = {}
     if trial.iteration == 0:

@@ -9,7 +9,8 @@ import json
 
 from sketchsweep.bench import allpairs_stroke_maps, main
 
-TOY = ["canvas_size=32", "batch_size=4", "sender_width=8", "curve_samples=8"]
+# Dropout off: the two iterations draw their masks in a different order.
+TOY = ["canvas_size=32", "batch_size=4", "sender_width=8", "curve_samples=8", "feature_dropout=0"]
 
 
 def _bench(*extra: str) -> dict:

@@ -238,7 +238,7 @@ def faulty_run_trial(cfg, sink, state=None, sender_init=None, dataset=None, *, p
     from trainables import trainable as tr
 
     what, at = plan.get(tr.trial_name(cfg), (None, 0))
-    step, losses = tr.Trial.train_step, tr.Trial._losses
+    step, losses = tr.Trial.train_step, tr.Trial.losses
     marker = os.path.join(marker_dir, tr.trial_name(cfg))
 
     def train_step(self):
@@ -247,17 +247,17 @@ def faulty_run_trial(cfg, sink, state=None, sender_init=None, dataset=None, *, p
             os.kill(os.getpid(), signal.SIGKILL)
         return step(self)
 
-    def nan_losses(self, ro, batch):
-        actor, value = losses(self, ro, batch)
+    def nan_losses(self, ro):
+        actor, value = losses(self, ro)
         return (actor * float("nan"), value) if self.iteration + 1 == at else (actor, value)
 
     tr.Trial.train_step = train_step
     if what == "nan":
-        tr.Trial._losses = nan_losses
+        tr.Trial.losses = nan_losses
     try:
         return tr.run_trial(cfg, sink, state=state, sender_init=sender_init, dataset=dataset)
     finally:
-        tr.Trial.train_step, tr.Trial._losses = step, losses
+        tr.Trial.train_step, tr.Trial.losses = step, losses
 
 
 @pytest.mark.slow

@@ -40,13 +40,13 @@ def cfg(toy_dataset):
 
 
 def test_nan_loss_names_iteration_and_tensor_and_keeps_the_rows(cfg, monkeypatch):
-    losses = tr.Trial._losses
+    losses = tr.Trial.losses
 
-    def nan_at_5(self, ro, batch):
-        actor, value = losses(self, ro, batch)
+    def nan_at_5(self, ro):
+        actor, value = losses(self, ro)
         return actor, value * math.nan if self.iteration + 1 == 5 else value
 
-    monkeypatch.setattr(tr.Trial, "_losses", nan_at_5)
+    monkeypatch.setattr(tr.Trial, "losses", nan_at_5)
     sink = RecordingSink()
     with pytest.raises(
         tr.TrainingDiverged,

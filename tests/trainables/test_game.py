@@ -42,15 +42,20 @@ def _batch(trial):
 
 
 def test_max_step_never_decides_before_the_last_step(trials):
-    from trainables.game import rollout
+    from trainables.game import Play, rollout
 
     tr = trials["max-step"]
-    ro = rollout(tr.agents, _batch(tr), 7, early_decision=False, sample=True, noise=0.05)
+    play = Play(7, early_decision=False, must_choose_last=True, sample=True, noise=0.05)
+    ro = rollout(tr.agents, _batch(tr), play)
     assert ro.done[:, :-1].sum() == 0 and ro.done[:, -1].all()
     m = ro.probs.shape[-1] - 1
     assert torch.equal(ro.probs[:, :-1, m], torch.ones(8, 6))  # forced to wait
-    assert ro.probs[:, -1, m].max() == 0  # forced to choose
+    assert ro.probs[:, -1, m].max() == 0  # forced to choose (ours)
     assert (ro.game_steps == 7).all()
+    # [ref]: at the last step the receiver's real M + 1 probabilities, so it may still wait
+    ref = rollout(tr.agents, _batch(tr), Play(7, early_decision=False))
+    assert torch.equal(ref.probs[:, :-1, m], torch.ones(8, 6))
+    assert ref.probs[:, -1, m].min() > 0 and ref.done[:, -1].all()
 
 
 def test_one_step_has_exactly_one_step(trials):
@@ -63,27 +68,33 @@ def test_one_step_has_exactly_one_step(trials):
 
 
 def test_complete_decides_early_and_masks(trials):
-    from trainables.game import rollout
+    from trainables.game import Play, rollout
 
     tr = trials["complete"]
-    ro = rollout(tr.agents, _batch(tr), 7, sample=True, noise=0.05, with_values=True)
+    play = Play(7, sample=True, noise=0.05, with_values=True)
+    ro = rollout(tr.agents, _batch(tr), play, torch.Generator().manual_seed(0))
     assert (ro.done.sum(1) == 1).all()  # every game ends exactly once
     steps = ro.game_steps
     assert steps.min() >= 1 and steps.max() <= 7
+    # recorded until the last game ended [ref], with the extra step's value after it
+    assert ro.probs.shape[1] == steps.max()
+    assert ro.next_values[:, -1].abs().max() > 0
 
 
 def test_bootstrap_last_values_the_last_wait_by_v_of_the_next_step(trials):
     """bootstrap_last: one-step draws step T = 1 for v_phi(X_1), the last wait's value."""
     from torch.func import functional_call
 
-    from trainables.game import rollout
+    from trainables.game import Play, rollout
     from trainables.render import Renderer
     from trainables.sender import coord_planes, sender_planes
 
     tr = trials["one-step"]
     a, batch = tr.agents, _batch(tr)
-    plain = rollout(a, batch, 1, with_values=True)
-    boot = rollout(a, batch, 1, with_values=True, bootstrap_last=True)
+    a.eval()  # no dropout: the two rollouts see the same features
+    plain = rollout(a, batch, Play(1, with_values=True))
+    boot = rollout(a, batch, Play(1, with_values=True, bootstrap_last=True))
+    a.train()
     assert torch.equal(plain.probs, boot.probs) and torch.equal(plain.values, boot.values)
     assert torch.equal(plain.next_values, torch.zeros(8, 1))  # past T - 1: 0
     # by hand: C_1 from step 0, C_2 from step 1 (t/T = 1), then v_phi(f(C_1), f(C_2))
@@ -95,7 +106,7 @@ def test_bootstrap_last_values_the_last_wait_by_v_of_the_next_step(trials):
     c2 = a.renderer(c1, a.sender(sender_planes(c1, batch.sketch, 1, 1, coords)))
     params = {k: v.detach() for k, v in a.value.named_parameters()}
     want = functional_call(
-        a.value, params, (batch.context_feats, batch.sender_feats, a.embed(c1), a.embed(c2))
+        a.value, params, (batch.context_feats, batch.sketch_feats, a.embed(c1), a.embed(c2))
     )
     assert torch.allclose(boot.next_values[:, 0], want, atol=1e-6)
     assert want.abs().max() > 0

@@ -17,15 +17,21 @@ def test_unknown_weighting_is_refused():
         make_config("quick", pretrain_weights="last")
 
 
-@pytest.mark.parametrize("weights", ["mean", "discounted"])
-def test_pretraining_improves_reconstruction(toy_dataset, weights):
+@pytest.mark.parametrize("weights,norm", [("mean", "group"), ("discounted", "group"),
+                                          ("mean", "batch")])
+def test_pretraining_improves_reconstruction(toy_dataset, weights, norm):
     cfg = make_config("quick", **toy_overrides(toy_dataset, pretrain_iterations=60,
-                                               pretrain_weights=weights))
+                                               pretrain_weights=weights, sender_norm=norm))
     _, report = pretrain(cfg)
     before, after = report["untrained"], report["pretrained"]
-    # (at 32 px a 2 px tolerance makes F1 easy for random strokes: the pixel error tells)
-    assert after["l2"] < 0.6 * before["l2"], report
-    assert after["precision"] > before["precision"], report
+    if norm == "group":
+        # (at 32 px a 2 px tolerance makes F1 easy for random strokes: the pixel error tells)
+        assert after["l2"] < 0.6 * before["l2"], report
+        assert after["precision"] > before["precision"], report
+    else:
+        # BatchNorm in eval (its running statistics) overdraws at first: recall, not the
+        # pixel error, is what grows within 60 iterations (measured: f1 0.27 -> 0.60)
+        assert after["f1"] > before["f1"] + 0.2, report
     steps = after["recall_by_step"]
     assert len(steps) == cfg.game.max_steps
     # strokes only ever add white: the lines covered can only grow step by step

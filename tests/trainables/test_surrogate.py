@@ -1,33 +1,45 @@
 import torch
 
 from trainables.surrogate import (
-    continuation,
+    WaitRule,
     expected_value,
     lambda_returns,
     live_mask,
+    price_waiting,
     reinforce_cumulative,
     surrogate_losses,
 )
+
+MASKED = WaitRule(timeout_reward=0.0, bootstrap_last=True, mask_ended=True)
 
 
 def test_lambda_returns_by_hand():
     rewards = torch.tensor([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
     done = torch.tensor([[False, False, True], [True, False, False]])
     nv = torch.tensor([[0.2, 0.4, 0.0], [0.5, 0.1, 0.0]])
-    g = lambda_returns(rewards, nv, done, gamma=0.9, lam=0.5)
+    vals = torch.tensor([[9.0, 9.0, 9.0], [9.0, 0.7, 0.3]])
+    g = lambda_returns(rewards, nv, done, vals, gamma=0.9, lam=0.5)
     # game 0: G2 = 1; G1 = 0.9 (0.5 * 0.4 + 0.5 * 1) = 0.63; G0 = 0.9 (0.5 * 0.2 + 0.5 * 0.63)
     assert torch.allclose(g[0], torch.tensor([0.3735, 0.63, 1.0]))
-    # game 1 ended at step 0 with -1
-    assert g[1, 0].item() == -1.0
+    # game 1 ended at step 0 with -1; after that its return is v_phi(X_t) [ref]
+    assert torch.allclose(g[1], torch.tensor([-1.0, 0.7, 0.3]))
 
 
-def test_live_mask_and_continuation():
+def test_live_mask_and_the_price_of_waiting():
     done = torch.tensor([[False, True, False], [False, False, True]])
     assert live_mask(done).tolist() == [[True, True, False], [True, True, True]]
-    ret = torch.tensor([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]])
-    nv = torch.tensor([[7.0, 8.0, 9.0], [10.0, 11.0, 0.0]])
-    # waiting is worth G_{t+1} while the game goes on, v(X_{t+1}) where it ended
-    assert continuation(ret, nv, done).tolist() == [[2.0, 8.0, 0.0], [5.0, 6.0, 0.0]]
+    rewards = torch.tensor([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
+    vals = torch.tensor([[0.5, 0.6, 0.8], [0.1, 0.2, 0.3]])
+    nv = torch.tensor([[0.6, 0.8, 0.9], [0.2, 0.3, 0.4]])
+    ret, wait = price_waiting(rewards, done, vals, nv, True, 0.5, 1.0, WaitRule(-1.0, True))
+    # lam = 1: G = r where the game ends, v(X_t) after, else r + gamma G_{t+1}
+    assert torch.allclose(ret, torch.tensor([[0.5, 1.0, 0.8], [0.0, 0.0, 0.0]]))
+    # waiting is worth gamma G_{t+1}, and at the last step gamma v(X_T) (bootstrap_last)
+    assert torch.allclose(wait, torch.tensor([[0.5, 0.4, 0.45], [0.0, 0.0, 0.2]]))
+    _, timed = price_waiting(rewards, done, vals, nv, True, 0.5, 1.0, WaitRule(-1.0, False))
+    assert timed[:, -1].tolist() == [-1.0, -1.0]  # without bootstrap: the timeout reward
+    _, early = price_waiting(rewards, done, vals, nv, False, 0.5, 1.0, WaitRule(-1.0, False))
+    assert torch.allclose(early[:, -1], 0.5 * nv[:, -1])  # before T - 1: the extra step
 
 
 def test_expected_value_by_hand():
@@ -59,15 +71,26 @@ def test_surrogate_masks_ended_games():
     rewards = torch.tensor([[1.0, 0, 0], [0, 0, -1.0]])
     nv = torch.rand(2, 3)
     vals = torch.rand(2, 3)
-    actor, value = surrogate_losses(probs, target, rewards, done, nv, vals, 0.85, 0.95)
+    fv = torch.rand(2, 3)
+    actor, value = surrogate_losses(
+        probs, target, rewards, done, fv, nv, vals, True, 0.85, 0.95, MASKED
+    )
     actor.backward()
     # steps after game 0 ended get no gradient
     assert probs.grad[0, 1:].abs().sum() == 0
     assert probs.grad[1].abs().sum() > 0
-    # value loss: mean over the 4 live (game, step) pairs
-    g = lambda_returns(rewards, nv, done, 0.85, 0.95)
+    # value loss: 0.5 mean over the 4 live (game, step) pairs
+    g = lambda_returns(rewards, nv, done, fv, 0.85, 0.95)
     live = live_mask(done)
-    assert abs(value.item() - ((vals - g)[live] ** 2).mean().item()) < 1e-6
+    assert abs(value.item() - 0.5 * ((vals - g)[live] ** 2).mean().item()) < 1e-6
+    # unmasked [ref]: every (game, step) counts, the ended game's steps too
+    probs.grad = None
+    actor, value = surrogate_losses(
+        probs, target, rewards, done, fv, nv, vals, True, 0.85, 0.95, WaitRule()
+    )
+    actor.backward()
+    assert probs.grad[0, 1:].abs().sum() > 0
+    assert abs(value.item() - 0.5 * ((vals - g) ** 2).mean().item()) < 1e-6
 
 
 def test_surrogate_gradient_finite_differences():
@@ -80,9 +103,10 @@ def test_surrogate_gradient_finite_differences():
     vals = torch.zeros(2, 3, dtype=torch.float64)
 
     def f(lg, v):
-        return surrogate_losses(torch.softmax(lg, -1), target, rewards, done, v, vals, 0.85, 0.95)[
-            0
-        ]
+        fv = torch.cat([v[:, :1], v[:, :-1]], 1)
+        return surrogate_losses(
+            torch.softmax(lg, -1), target, rewards, done, fv, v, vals, True, 0.85, 0.95, WaitRule()
+        )[0]
 
     assert torch.autograd.gradcheck(f, (logits, nv))
 
@@ -90,18 +114,17 @@ def test_surrogate_gradient_finite_differences():
 def test_reinforce_cumulative_by_hand():
     logp = torch.log(torch.tensor([[0.5, 0.25, 0.9]]))
     rewards = torch.tensor([[0.0, 1.0, 0.0]])
-    done = torch.tensor([[False, True, False]])
-    loss = reinforce_cumulative(logp, rewards, done, gamma=0.5)
-    # live steps 0, 1: returns 0.5 and 1
-    expect = -(0.5 * torch.log(torch.tensor(0.5)) + 1.0 * torch.log(torch.tensor(0.25))) / 2
+    loss = reinforce_cumulative(logp, rewards, gamma=0.5)
+    # steps 0, 1: returns 0.5 and 1; step 2 (ended) has none; summed over steps [ref]
+    expect = -(0.5 * torch.log(torch.tensor(0.5)) + 1.0 * torch.log(torch.tensor(0.25)))
     assert abs(loss.item() - expect.item()) < 1e-6
 
 
 def test_timeout_reward_prices_waiting_at_the_last_step():
     probs = torch.tensor([[[0.1, 0.1, 0.1, 0.7]]])
     args = (torch.tensor([0]), torch.tensor([[-1.0]]), torch.tensor([[True]]),
-            torch.zeros(1, 1), torch.zeros(1, 1), 0.85, 0.95)
-    no_cost = surrogate_losses(probs, *args)[0]
-    cost = surrogate_losses(probs, *args, timeout_reward=-1.0)[0]
+            torch.zeros(1, 1), torch.zeros(1, 1), torch.zeros(1, 1), True, 0.85, 0.95)
+    no_cost = surrogate_losses(probs, *args, WaitRule(0.0, False))[0]
+    cost = surrogate_losses(probs, *args, WaitRule(-1.0, False))[0]
     assert abs(no_cost.item() - 0.1) < 1e-6  # -(0.1 - 0.1 - 0.1)
     assert abs(cost.item() - (0.1 + 0.7)) < 1e-6  # waiting now costs -1 with p = 0.7
