@@ -185,6 +185,28 @@ def _unavailable(command: str, module: str) -> Any:
     return run
 
 
+def cmd_ceiling(args: argparse.Namespace) -> int:
+    import json
+
+    from trainables.ceiling import ceiling, format_table
+    from trainables.config import make_config
+
+    try:
+        updates = sorted({int(u) for u in args.updates.split(",") if u.strip()})
+    except ValueError:
+        raise UserError(f"--updates {args.updates!r}: use integers, e.g. 30,100,300") from None
+    if not updates or updates[0] <= 0:
+        raise UserError(f"--updates {args.updates!r}: use positive integers, e.g. 30,100,300")
+    over = _merge(parse_sets(args.set), dataset=args.dataset)
+    if over.get("dataset") and os.path.isdir(over["dataset"]):
+        over["dataset"] = os.path.abspath(over["dataset"])
+    cfg = make_config(args.preset, **over)
+    _check_dataset(cfg.data.dataset)
+    result = ceiling(cfg, updates)
+    print(json.dumps(result) if args.json else format_table(result))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sketchsweep", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
@@ -218,6 +240,16 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--out", metavar="FILE", help="also copy the sender's state bytes here")
     q.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config field")
     q.set_defaults(func=cmd_pretrain)
+
+    q = sub.add_parser(
+        "ceiling", help="how well a receiver could read the pretrained sender's k-step canvases"
+    )
+    q.add_argument("--preset", default="quick", help="config preset (default quick)")
+    q.add_argument("--dataset", help="emoji40 or a dataset folder (default emoji40)")
+    q.add_argument("--updates", default="30,100,300,1500", help="budgets (default 30,100,300,1500)")
+    q.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config field")
+    q.add_argument("--json", action="store_true", help="one JSON object instead of a table")
+    q.set_defaults(func=cmd_ceiling)
 
     for command, module, register in _OPTIONAL:
         try:

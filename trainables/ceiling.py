@@ -1,0 +1,100 @@
+"""How well a receiver *could* read the fixed pretrained sender's canvases (issue "contrast").
+
+Before any game is played: the pretrained sender draws every image's line drawing for T
+steps, greedy and without noise; for each k = 1..T a fresh receiver of the configured kind
+(bias-free K/Q on f_R, the preset's logit scale, dropout and lr) learns by cross-entropy to
+pick the target among the M context images from the canvas after k steps, on random seen
+games as training draws them. Its accuracy on the fixed seen and unseen-instance test games
+after each budget of updates says whether later steps carry information (the table rises
+with k) and how fast a receiver can learn (it rises with updates).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from trainables.config import TrialConfig
+from trainables.receiver import Receiver
+
+SPLITS = ("seen", "unseen_instance")
+
+
+@torch.no_grad()
+def _canvas_feats(trial, split: str) -> torch.Tensor:
+    """f_R trunk of each image's canvas after every step: [T, N, D]."""
+    from trainables.pretrain import draw
+
+    a = trial.agents
+    sketch = trial.splits[split]["sketch"]
+    a.sender.eval()
+    out = []
+    for lo in range(0, len(sketch), 64):
+        canvases = draw(a.sender, a.renderer, sketch[lo : lo + 64], trial.cfg.game.max_steps)
+        out.append(torch.stack([a.embed(c) for c in canvases]))
+    a.sender.train()
+    return torch.cat(out, 1)
+
+
+def ceiling(
+    cfg: TrialConfig, updates: list[int], dataset=None, sender_init: bytes | None = None
+) -> dict:
+    """{"k": [1..T], "updates": [...], "acc": {split: [[acc per budget] per k]}}."""
+    from trainables.data import test_games
+    from trainables.trainable import Trial
+
+    torch.manual_seed(cfg.seed)
+    trial = Trial(cfg, sender_init=sender_init, dataset=dataset)
+    a, m, t_max = trial.agents, cfg.game.num_choices, cfg.game.max_steps
+    feats = {s: _canvas_feats(trial, s) for s in SPLITS}
+    games = {s: test_games(trial.ds, s, num_choices=m) for s in SPLITS}
+    blank = a.embed(torch.zeros(1, 1, cfg.agent.canvas_size, cfg.agent.canvas_size,
+                                device=trial.device))
+    tail = a.embed.tail
+    acc = {s: [] for s in SPLITS}
+    for k in range(1, t_max + 1):
+        torch.manual_seed(cfg.seed * 1000 + k)
+        gen = torch.Generator().manual_seed(cfg.seed * 1000 + k)
+        rec = Receiver(a.receiver.key.in_features, cfg.agent.embed_dim, 0.0,
+                       cfg.agent.scale_logits).to(trial.device)
+        opt = torch.optim.Adam(rec.parameters(), lr=cfg.optim.lr)
+
+        def logits(split, sender, ctx, train):
+            cur = feats[split][k - 1][sender]
+            prev = feats[split][k - 2][sender] if k > 1 else blank.expand_as(cur)
+            ctx_f = trial.splits[split]["feats"][ctx]
+            keys = rec.context_keys(tail(ctx_f, train))
+            return rec.logits(keys, tail(prev, train), tail(cur, train))[:, :m]
+
+        rows = {s: [] for s in SPLITS}
+        for step in range(1, max(updates) + 1):
+            sender, ctx, target = trial.sample_games("seen", cfg.optim.batch_size, gen)
+            loss = torch.nn.functional.cross_entropy(
+                logits("seen", sender, ctx, True), target.to(trial.device))
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            if step in updates:
+                with torch.no_grad():
+                    for s in SPLITS:
+                        g = games[s]
+                        pred = logits(s, torch.as_tensor(g["sender"]).long(),
+                                      torch.as_tensor(g["context"]).long(), False).argmax(-1)
+                        hit = pred.cpu() == torch.as_tensor(g["target"]).long()
+                        rows[s].append(float(hit.float().mean()))
+        for s in SPLITS:
+            acc[s].append(rows[s])
+    return {"k": list(range(1, t_max + 1)), "updates": sorted(updates), "acc": acc}
+
+
+def format_table(result: dict) -> str:
+    """A markdown table: a row per k, a column per (split, budget)."""
+    head = [f"{s} @{u}" for s in SPLITS for u in result["updates"]]
+    lines = ["| k | " + " | ".join(head) + " |", "|---" * (len(head) + 1) + "|"]
+    for i, k in enumerate(result["k"]):
+        vals = [result["acc"][s][i][j] for s in SPLITS for j in range(len(result["updates"]))]
+        lines.append(f"| {k} | " + " | ".join(f"{v:.3f}" for v in vals) + " |")
+    gain = np.mean([result["acc"]["seen"][-1][j] - result["acc"]["seen"][0][j]
+                    for j in range(len(result["updates"]))])
+    lines.append(f"\nseen accuracy at k = T minus k = 1, mean over budgets: {gain:+.3f}")
+    return "\n".join(lines)
