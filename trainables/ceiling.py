@@ -59,7 +59,7 @@ def ceiling(
                        cfg.agent.scale_logits).to(trial.device)
         opt = torch.optim.Adam(rec.parameters(), lr=cfg.optim.lr)
 
-        def logits(split, sender, ctx, train):
+        def logits(split, sender, ctx, train, k=k, rec=rec):
             cur = feats[split][k - 1][sender]
             prev = feats[split][k - 2][sender] if k > 1 else blank.expand_as(cur)
             ctx_f = trial.splits[split]["feats"][ctx]
