@@ -8,19 +8,12 @@ UserError prints ``error: <message>`` on one line and exits 2.
 from __future__ import annotations
 
 import argparse
-import importlib
 import os
 import sys
 import time
 from typing import Any
 
 from trainables.errors import UserError
-
-_OPTIONAL = [  # (command, module, function that registers its parser(s) on the subparsers)
-    ("data", "sketchsweep.datacmd", "add_parsers"),
-    ("analyze", "analysis.cli", "add_parser"),
-    ("bench", "sketchsweep.bench", "add_parser"),
-]
 
 
 def parse_sets(items: list[str] | None) -> dict[str, str]:
@@ -177,14 +170,6 @@ def cmd_pretrain(args: argparse.Namespace) -> int:
     return 0
 
 
-def _unavailable(command: str, module: str) -> Any:
-    def run(args: argparse.Namespace) -> int:
-        print(f"error: the {command} command is not available ({module})", file=sys.stderr)
-        return 2
-
-    return run
-
-
 def cmd_ceiling(args: argparse.Namespace) -> int:
     import json
 
@@ -251,13 +236,14 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--json", action="store_true", help="one JSON object instead of a table")
     q.set_defaults(func=cmd_ceiling)
 
-    for command, module, register in _OPTIONAL:
-        try:
-            getattr(importlib.import_module(module), register)(sub)
-        except Exception as e:  # missing (or broken) module: say so when the command is used
-            why = "is missing" if isinstance(e, (ImportError, AttributeError)) else f"failed: {e}"
-            q = sub.add_parser(command, help=f"(not available: {module} {why})")
-            q.set_defaults(func=_unavailable(command, f"{module} {why}"))
+    # The commands of their own modules: an import error there is an error, not a hidden one.
+    from analysis.cli import add_parser as add_analyze
+    from sketchsweep.bench import add_parser as add_bench
+    from sketchsweep.datacmd import add_parsers as add_data
+
+    add_data(sub)
+    add_analyze(sub)
+    add_bench(sub)
     return p
 
 

@@ -75,10 +75,6 @@ class Dataset:
             raise DataError(f"unknown split {name!r}: use one of {', '.join(SPLITS)}")
         return getattr(self, name)
 
-    def classes_of(self, split: str) -> list[str]:
-        """Class names that the labels of ``split`` index into."""
-        return self.unseen_classes if split == "unseen_class" else self.train_classes
-
 
 @dataclass
 class _Tree:
