@@ -16,6 +16,7 @@ import hashlib
 import json
 import logging
 import os
+import shlex
 import shutil
 import sys
 import tempfile
@@ -26,7 +27,7 @@ from typing import Any
 import pyarrow.fs as pafs
 
 from sketchsweep.grid import BUNDLED_DATASETS, Grid, GridError, diff, load, trial_name
-from sketchsweep.progress import first_line, flat_trial_name
+from sketchsweep.progress import duration, first_line, flat_trial_name
 from sketchsweep.storage import (
     ParquetSink,
     StorageWarning,
@@ -65,7 +66,7 @@ def launch(
     if dry_run:
         print_trials(grid, trials)
         return 0
-    storage = storage or grid.storage
+    storage_arg, storage = storage, storage or grid.storage
     if "://" not in storage:
         storage = os.path.abspath(os.path.expanduser(storage))
     exp_dir = join(storage, grid.name)
@@ -89,7 +90,7 @@ def launch(
         senders, sender_of = pretrain(trials)
         record_grid(exp_dir, grid, grid_path)
         results = run_tuner(grid, trials, storage, exp_dir, senders, sender_of, _run_trial)
-        return summarise(results)
+        return summarise(results, resume_command(grid_path, address, storage_arg))
     finally:
         ray.shutdown()
         for k, v in saved_env.items():
@@ -262,15 +263,22 @@ def pretrain(trials: list) -> tuple[dict[str, bytes], dict[str, str]]:
 
 
 class TuneSink(ParquetSink):
-    """ParquetSink whose checkpoints go to Tune (state.pt in a checkpoint directory)."""
+    """ParquetSink whose checkpoints go to Tune (state.pt in a checkpoint directory); each
+    report carries ``start_iteration``, where this run of the trial began (for its speed)."""
 
     reported: dict[str, Any] = {}
+    start_iteration = 0
+
+    def start(self, iteration: int, config: dict[str, Any]) -> None:
+        self.start_iteration = iteration
+        super().start(iteration, config)
 
     def checkpoint(self, state: bytes, iteration: int, last: dict[str, Any]) -> None:
         from ray import tune
 
         metrics = {k: v for k, v in last.items() if isinstance(v, (int, float, str, bool))}
         metrics["iteration"] = iteration
+        metrics["start_iteration"] = self.start_iteration
         self.reported = metrics
         meta = {"iteration": iteration, "sha256": hashlib.sha256(state).hexdigest()}
         with tempfile.TemporaryDirectory(prefix="sks-ckpt-") as d:
@@ -406,8 +414,17 @@ def run_tuner(
         return tuner.fit()
 
 
-def summarise(results: Any) -> int:
-    """Print each trial's outcome; 0 if all finished."""
+def resume_command(grid_path: str, address: str | None, storage: str | None) -> str:
+    """The command line that resumes this launch (the same one)."""
+    argv = ["python", "-m", "sketchsweep", "launch", grid_path]
+    argv += ["--address", address] if address else []
+    argv += ["--storage", storage] if storage else []
+    return shlex.join(argv)
+
+
+def summarise(results: Any, resume: str | None = None) -> int:
+    """Print each trial's outcome and wall time (Tune's time_total_s, over every run of it),
+    and, unless all finished, ``resume`` as the last line; 0 if all finished."""
     rows = []
     # ERROR from Tune fails a trial; DONE needs all its iterations (a restored trial's last
     # result may lack done=True, and after a Ctrl-C Tune may call a stopped trial TERMINATED).
@@ -427,14 +444,20 @@ def summarise(results: Any) -> int:
             status = "DONE"
         else:
             status = "UNFINISHED"
-        rows.append((name, status, m, r.error))
-    ok = sum(s == "DONE" for _, s, _, _ in rows)
+        rows.append((name, status, m, r.error, total))
+    ok = sum(r[1] == "DONE" for r in rows)
     print(f"summary: {ok}/{len(rows)} trials finished", flush=True)
-    for name, status, m, err in sorted(rows):
+    for name, status, m, err, total in sorted(rows, key=lambda r: r[0]):
         val = m.get("val_acc")
         val_s = f"{val:.3f}" if isinstance(val, (int, float)) else "-"
-        line = f"  {name:<28} {status:<10} iter {m.get('iteration', '-')!s:>7} val_acc {val_s}"
+        it = f"{m.get('iteration', '-')}/{total if total is not None else '-'}"
+        line = (
+            f"  {name:<28} {status:<10} iter {it:>11} val_acc {val_s}"
+            f" wall {duration(m.get('time_total_s')):>7}"
+        )
         if err is not None:
             line += f"  error: {first_line(err)}"
         print(line, flush=True)
+    if ok < len(rows) and resume:
+        print(f"to resume (finished trials are kept): {resume}", flush=True)
     return 0 if ok == len(rows) else 1

@@ -1,13 +1,16 @@
 """Plain-line progress of a sweep, quiet enough for a log file (a Tune callback).
 
 A line when a trial starts, finishes or fails, and a table of every trial at most every
-``every`` seconds while results come in. Tune's own tables are switched off (verbose=0).
+``every`` seconds (``$SKETCHSWEEP_PROGRESS_EVERY`` overrides it) while results come in: each
+trial's iteration out of its total, iterations per second and time left, and in its head the
+sweep's elapsed time and time left. Tune's own tables are switched off (verbose=0).
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import os
 import time
 from typing import Any
 
@@ -25,6 +28,35 @@ def _fmt(v: Any, spec: str) -> str:
     return format(v, spec)
 
 
+def duration(s: float | None) -> str:
+    """``45s``, ``12m05s``, ``3h07m``; ``-`` for an unknown time."""
+    if s is None or not math.isfinite(s):
+        return "-"
+    s = max(0, round(s))
+    if s < 60:
+        return f"{s}s"
+    if s < 3600:
+        return f"{s // 60}m{s % 60:02d}s"
+    return f"{s // 3600}h{s % 3600 // 60:02d}m"
+
+
+def rate(row: dict[str, Any], result: dict[str, Any]) -> float | None:
+    """Iterations per second of a trial since its first result in this run (setup excluded),
+    or, at that first result, since it (re)started (setup included); None if unknown."""
+    it, t = result.get("iteration"), result.get("time_since_restore")
+    if it is None or t is None:
+        return None
+    if result.get("iterations_since_restore") == 1 or "first" not in row:
+        row["first"] = (it, t)
+        start = result.get("start_iteration")
+        done, took = (it - start, t) if start is not None else (0, 0.0)
+    else:
+        done, took = it - row["first"][0], t - row["first"][1]
+        if done <= 0:  # one result so far
+            return row.get("rate")
+    return done / took if done > 0 and took > 0 else None
+
+
 class Progress(tune.Callback):
     """Prints trial status changes and, at most every ``every`` s, a table of all trials."""
 
@@ -32,13 +64,18 @@ class Progress(tune.Callback):
         self.every = every
         self.rows: dict[str, dict[str, Any]] = {}
         self._last_table = 0.0
+        self._t0: float | None = None
 
     def __getstate__(self) -> dict[str, Any]:  # pickled into Tune's state: start afresh
-        return {"every": self.every, "rows": {}, "_last_table": 0.0}
+        return {"every": self.every, "rows": {}, "_last_table": 0.0, "_t0": None}
 
     def _row(self, trial: Any) -> dict[str, Any]:
-        name = flat_trial_name(trial.config["trial"])
-        return self.rows.setdefault(name, {"status": "PENDING", "iteration": 0})
+        if self._t0 is None:
+            self._t0 = time.monotonic()
+        flat = trial.config["trial"]
+        row = self.rows.setdefault(flat_trial_name(flat), {"status": "PENDING", "iteration": 0})
+        row.setdefault("total", flat.get("iterations"))
+        return row
 
     def _say(self, msg: str) -> None:
         print(f"{time.strftime('%H:%M:%S')} {msg}", flush=True)
@@ -62,9 +99,11 @@ class Progress(tune.Callback):
         self, iteration: int, trials: list, trial: Any, result: dict, **info: Any
     ) -> None:
         row = self._row(trial)
+        row["rate"] = rate(row, result)
         row.update({k: result.get(k) for k in ("iteration", "val_acc", "val_steps")})
         self._status(trial, "RUNNING")
-        if time.monotonic() - self._last_table >= self.every:
+        every = float(os.environ.get("SKETCHSWEEP_PROGRESS_EVERY", self.every))
+        if time.monotonic() - self._last_table >= every:
             self.table(trials)
 
     def on_trial_complete(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
@@ -81,14 +120,40 @@ class Progress(tune.Callback):
         counts: dict[str, int] = {}
         for r in self.rows.values():
             counts[r["status"]] = counts.get(r["status"], 0) + 1
-        self._say("trials: " + ", ".join(f"{n} {s.lower()}" for s, n in sorted(counts.items())))
-        print(f"  {'trial':<28} {'status':<9} {'iter':>7} {'val_acc':>8} {'steps':>6}")
+        elapsed = time.monotonic() - (self._t0 or time.monotonic())
+        self._say(
+            "trials: "
+            + ", ".join(f"{n} {s.lower()}" for s, n in sorted(counts.items()))
+            + f"; elapsed {duration(elapsed)}, ETA {duration(self.eta())}"
+        )
+        print(
+            f"  {'trial':<28} {'status':<9} {'iter':>11} {'it/s':>7} {'ETA':>7} "
+            f"{'val_acc':>8} {'steps':>6}"
+        )
         for name, r in sorted(self.rows.items()):
+            it = f"{_fmt(r.get('iteration'), 'd')}/{_fmt(r.get('total'), 'd')}"
+            eta = _left(r) / r["rate"] if r["status"] == "RUNNING" and r.get("rate") else None
             print(
-                f"  {name:<28} {r['status']:<9} {_fmt(r.get('iteration'), 'd'):>7} "
-                f"{_fmt(r.get('val_acc'), '.3f'):>8} {_fmt(r.get('val_steps'), '.2f'):>6}",
+                f"  {name:<28} {r['status']:<9} {it:>11} {_fmt(r.get('rate'), '.2f'):>7} "
+                f"{duration(eta):>7} {_fmt(r.get('val_acc'), '.3f'):>8} "
+                f"{_fmt(r.get('val_steps'), '.2f'):>6}",
                 flush=True,
             )
+
+    def eta(self) -> float | None:
+        """Seconds until every trial still running or pending is done, at the summed speed of
+        the running ones (None while no speed is known)."""
+        speed = sum(r.get("rate") or 0 for r in self.rows.values() if r["status"] == "RUNNING")
+        left = sum(_left(r) for r in self.rows.values() if r["status"] not in ("DONE", "FAILED"))
+        if left == 0:
+            return 0.0
+        return left / speed if speed > 0 else None
+
+
+def _left(row: dict[str, Any]) -> int:
+    """Iterations a trial has still to run (0 if its total is unknown)."""
+    total = row.get("total")
+    return max(0, total - (row.get("iteration") or 0)) if total is not None else 0
 
 
 def _error(trial: Any) -> str:
@@ -103,7 +168,12 @@ def _error(trial: Any) -> str:
 class QuietTune(logging.Filter):
     """Drops Tune's log records that the progress lines and the summary already say."""
 
-    DROP = ("Trial task failed for trial", "Failed to fetch metrics for", "Trials did not complete")
+    DROP = (
+        "Trial task failed for trial",
+        "Failed to fetch metrics for",
+        "Trials did not complete",
+        "Experiment has been interrupted",  # its Tuner.restore(...) hint: the summary says how
+    )
     LOGGERS = (
         "ray.tune.execution.tune_controller",
         "ray.tune.analysis.experiment_analysis",

@@ -196,6 +196,9 @@ def test_failed_trial_is_reported_and_resumed_by_a_relaunch(
     out = capsys.readouterr().out
     assert "retrieve_s3_g0.85 FAILED: RuntimeError: injected failure at iteration 5" in out
     assert re.search(r"retrieve_s3_g0\.85\s+FAILED.*error: RuntimeError: injected failure", out)
+    assert out.strip().splitlines()[-1] == (
+        f"to resume (finished trials are kept): python -m sketchsweep launch {path}"
+    ), out
     exp = tmp_path / "results" / "g"
     before = parts(exp)
     assert "metrics/retrieve_s3_g0.85__0000005-0000005.parquet" in before
@@ -302,3 +305,51 @@ def test_launch_on_a_ray_head(write_grid, tmp_path, toy_dataset, ray_head, capsy
     assert main(["launch", str(path), "--address", ray_head]) == 0
     assert "summary: 2/2 trials finished" in capsys.readouterr().out
     check_rows(tmp_path / "results" / "g", trials=2, iterations=6)
+
+
+ROW = re.compile(
+    r"^  (?P<trial>\S+)\s+(?P<status>[A-Z]+)\s+(?P<it>\d+)/(?P<total>\d+)\s+(?P<rate>[\d.]+|-)"
+    r"\s+(?P<eta>\S+)\s"
+)
+HEAD = re.compile(r"trials: .*; elapsed (?P<elapsed>\S+), ETA (?P<eta>\S+)$")
+
+
+def seconds(text: str) -> float:
+    """``45s``, ``1m05s``, ``2h03m`` -> seconds (progress.duration's inverse)."""
+    m = re.fullmatch(r"(?:(\d+)h)?(?:(\d+)m)?(?:(\d+)s)?", text)
+    assert m and text, text
+    h, mi, s = (int(g or 0) for g in m.groups())
+    return 3600 * h + 60 * mi + s
+
+
+def test_progress_shows_totals_speeds_etas_and_wall_times(
+    write_grid, tmp_path, toy_dataset, fake_launch, capsys, monkeypatch
+):
+    """Every fake iteration sleeps 0.1 s, so a trial runs at most 10 it/s; each table row's ETA
+    is what is left at its speed, the head's the sweep's; the summary has wall times."""
+    monkeypatch.setenv("SKETCHSWEEP_PROGRESS_EVERY", "0")  # a table at every result
+    monkeypatch.setenv("FAKE_SLEEP", "0.1")
+    monkeypatch.setenv("FAKE_FAIL_SEED", "none")
+    path = write_grid(seeds=[0, 1, 2], overrides=FAKE, dataset=str(toy_dataset))
+    assert fake_launch(path) == 0
+    out = capsys.readouterr().out
+    rows = [m.groupdict() for line in out.splitlines() if (m := ROW.match(line))]
+    heads = [m.groupdict() for line in out.splitlines() if (m := HEAD.search(line))]
+    running = [r for r in rows if r["status"] == "RUNNING" and r["rate"] != "-"]
+    assert running, out
+    for r in running:
+        assert r["total"] == "6" and 1 <= int(r["it"]) <= 6
+        rate = float(r["rate"])
+        assert 0 < rate <= 10.5, r  # at most one iteration per 0.1 s sleep
+        assert abs(seconds(r["eta"]) - (6 - int(r["it"])) / rate) <= 0.5 + 1e-9, r
+    assert max(float(r["rate"]) for r in running) > 2, out  # past the workers' start-up
+    assert any(r["status"] == "PENDING" and r["it"] == "0" for r in rows), out  # 3 trials, 2 CPUs
+    etas = [seconds(h["eta"]) for h in heads if h["eta"] != "-"]
+    assert etas and etas[-1] == 0 and max(etas) > 0, heads  # counts down to 0
+    # at least the remaining iterations of the pending trial at 2 x 10 it/s
+    assert max(etas) >= round(6 / 20), heads
+    elapsed = [seconds(h["elapsed"]) for h in heads]
+    assert elapsed == sorted(elapsed), heads
+    walls = re.findall(r"complete_s\d_g0\.85\s+DONE\s+iter\s+6/6 .* wall\s+(\S+)", out)
+    assert len(walls) == 3 and all(0.6 <= seconds(w) < 60 for w in walls), out
+    assert "to resume" not in out

@@ -222,6 +222,9 @@ def test_ctrl_c_ends_in_a_summary_and_a_relaunch_finishes(tmp_path, toy_dataset)
     assert "Traceback" not in out, out
     assert re.search(r"summary: [0-2]/3 trials finished", out), out
     assert "UNFINISHED" in out and "complete_s2_g0.85" in out, out
+    assert "Tuner.restore" not in out, out
+    last = out.strip().splitlines()[-1]
+    assert last == f"to resume (finished trials are kept): python -m sketchsweep launch {path}"
     assert rc == 1, out
 
     assert main(["launch", str(path)]) == 0
