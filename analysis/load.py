@@ -27,6 +27,13 @@ METRIC_VALUES = [
 ]  # fmt: skip
 METRICS_COLUMNS = {**KEYS, **dict.fromkeys(METRIC_VALUES, "float64")}
 EVALS_COLUMNS = {**KEYS, "split": "str", "acc": "float64", "steps": "float64", "games": "int64"}
+# lists and bytes: object columns
+GAMES_COLUMNS = {
+    **KEYS, "split": "str", "game": "int64", "label": "int64", "class_name": "str",
+    "target": "int64", "choice": "int64", "choice_step": "int64", "correct": "bool",
+    "canvases": "object", "probs": "object", "sketch": "object", "sender_image": "object",
+    "context": "object", "context_classes": "object",
+}  # fmt: skip
 SPLITS = ("seen", "unseen_instance", "unseen_class")
 _SKETCH = re.compile(r"^iter_(\d+)\.npz$")
 
@@ -72,6 +79,18 @@ class Results:
         points = [int(m.group(1)) for p in folder.iterdir() if (m := _SKETCH.match(p.name))]
         return sorted(points)
 
+    def games(self, trial: str | None = None) -> pd.DataFrame:
+        """The recorded games (docs/layout.md, games columns) of ``trial`` (default every
+        trial), sorted by trial, iteration, split and game; empty if none were recorded."""
+        folder = self.path / "games"
+        files = sorted(folder.glob("*.parquet")) if folder.is_dir() else []
+        if trial is not None:
+            files = [f for f in files if f.name.rsplit("__", 1)[0] == trial]
+        df = _read_files(files, GAMES_COLUMNS)
+        if df.empty:
+            return df
+        return df.sort_values(["trial", "iteration", "split", "game"], ignore_index=True)
+
     def canvases(self, trial: str, iteration: int) -> dict[str, Any]:
         """The npz of ``trial`` at ``iteration`` as a dict of arrays, ``meta`` parsed from JSON.
 
@@ -93,8 +112,14 @@ class Results:
 
 
 def _read_parts(folder: Path, columns: dict[str, str]) -> pd.DataFrame:
+    files = sorted(folder.glob("*.parquet")) if folder.is_dir() else []
+    df = _read_files(files, columns)
+    return df.sort_values(["trial", "iteration"], kind="stable", ignore_index=True)
+
+
+def _read_files(files: list[Path], columns: dict[str, str]) -> pd.DataFrame:
     frames = []
-    for file in sorted(folder.glob("*.parquet")) if folder.is_dir() else []:
+    for file in files:
         try:
             frames.append(pq.read_table(file).to_pandas())
         except FileNotFoundError:
@@ -108,9 +133,7 @@ def _read_parts(folder: Path, columns: dict[str, str]) -> pd.DataFrame:
     for col, dtype in columns.items():
         if col not in df:
             df[col] = np.nan if dtype == "float64" else pd.Series(dtype=dtype)
-    df = df.astype({c: d for c, d in columns.items() if c in df})
-    df = df.sort_values(["trial", "iteration"], kind="stable", ignore_index=True)
-    return df
+    return df.astype({c: d for c, d in columns.items() if c in df})
 
 
 def empty(columns: dict[str, str]) -> pd.DataFrame:

@@ -25,7 +25,7 @@ import pyarrow.compute as pc
 import pyarrow.fs as pafs
 import pyarrow.parquet as pq
 
-from trainables.columns import METRIC_COLUMNS
+from trainables.columns import GAME_COLUMNS, METRIC_COLUMNS
 
 KEYS = [
     ("trial", pa.string()),
@@ -45,6 +45,26 @@ EVALS_SCHEMA = pa.schema(
         ("games", pa.int64()),
     ]
 )
+GAMES_SCHEMA = pa.schema(
+    KEYS
+    + [
+        ("split", pa.string()),
+        ("game", pa.int64()),
+        ("label", pa.int64()),
+        ("class_name", pa.string()),
+        ("target", pa.int64()),
+        ("choice", pa.int64()),
+        ("choice_step", pa.int64()),
+        ("correct", pa.bool_()),
+        ("canvases", pa.list_(pa.binary())),
+        ("probs", pa.list_(pa.list_(pa.float64()))),
+        ("sketch", pa.binary()),
+        ("sender_image", pa.binary()),
+        ("context", pa.list_(pa.binary())),
+        ("context_classes", pa.list_(pa.string())),
+    ]
+)
+assert tuple(GAMES_SCHEMA.names[len(KEYS) :]) == GAME_COLUMNS
 KEEP_CHECKPOINTS = 2
 
 _PART = re.compile(r"^(?P<trial>.+)__(?P<first>\d+)-(?P<last>\d+)\.parquet$")
@@ -152,10 +172,11 @@ class ParquetSink:
             "gamma": config.get("gamma"),
         }
         self._truncate_metrics(iteration)
-        for name in _list(self.fs, self._path("evals")):
-            m = _EVAL.match(name)
-            if m and m["trial"] == self.trial and int(m["it"]) > iteration:
-                _delete(self.fs, self._path("evals", name))
+        for folder in ("evals", "games"):
+            for name in _list(self.fs, self._path(folder)):
+                m = _EVAL.match(name)
+                if m and m["trial"] == self.trial and int(m["it"]) > iteration:
+                    _delete(self.fs, self._path(folder, name))
         for name in _list(self.fs, self._path("sketches", self.trial)):
             m = _SKETCH.match(name)
             if m and int(m["it"]) > iteration:
@@ -179,7 +200,7 @@ class ParquetSink:
 
     def _clean_temporaries(self) -> None:
         prefix = f".{self.trial}__"
-        for folder in ("metrics", "evals", "configs"):
+        for folder in ("metrics", "evals", "games", "configs"):
             for name in _list(self.fs, self._path(folder)):
                 if name.startswith(prefix) or name.startswith(f".{self.trial}.json.tmp-"):
                     _delete(self.fs, self._path(folder, name))
@@ -225,6 +246,15 @@ class ParquetSink:
         np.savez_compressed(buf, **arrays)
         path = self._path("sketches", self.trial, f"iter_{iteration}.npz")
         write_atomic(self.fs, path, buf.getvalue())
+
+    def games(self, iteration: int, rows: list[dict[str, Any]]) -> None:
+        """``games/<trial>__<iteration>.parquet``: the recorded games of that evaluation point."""
+        if not rows:
+            return
+        self._check_columns(rows, GAMES_SCHEMA)
+        table = pa.Table.from_pylist([{**self.keys, **r} for r in rows], schema=GAMES_SCHEMA)
+        path = self._path("games", f"{self.trial}__{iteration:07d}.parquet")
+        write_atomic(self.fs, path, _parquet_bytes(table))
 
     def checkpoint(self, state: bytes, iteration: int, last: dict[str, Any]) -> None:
         """``checkpoints/<trial>/state_<iteration>_<sha256[:16]>.pt``; the newest two are kept."""
@@ -297,9 +327,9 @@ def first_unreadable(exp_dir: str, trial: str) -> int | None:
 
 
 def read_parts(exp_dir: str, kind: str = "metrics", trial: str | None = None) -> pa.Table:
-    """All readable ``kind`` ('metrics' or 'evals') parts under ``exp_dir`` as one table;
-    unreadable parts are skipped with a warning."""
-    schema = METRICS_SCHEMA if kind == "metrics" else EVALS_SCHEMA
+    """All readable ``kind`` ('metrics', 'evals' or 'games') parts under ``exp_dir`` as one
+    table; unreadable parts are skipped with a warning."""
+    schema = {"metrics": METRICS_SCHEMA, "evals": EVALS_SCHEMA, "games": GAMES_SCHEMA}[kind]
     fs, root = resolve(exp_dir)
     tables = []
     for name in _list(fs, join(root, kind)):

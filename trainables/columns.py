@@ -1,4 +1,5 @@
-"""The per-iteration metric columns a trial reports (docs/layout.md); no torch import."""
+"""The columns a trial reports (docs/layout.md): per iteration, and per recorded game; no torch
+import."""
 
 METRIC_COLUMNS = (
     "train_acc",
@@ -14,4 +15,22 @@ METRIC_COLUMNS = (
     "lr_sender",
     "lr_receiver",
     "iter_time_s",
+)
+
+# games/: one row per (trial, iteration, split, game), after the key columns (trainables/record.py)
+GAME_COLUMNS = (
+    "split",
+    "game",
+    "label",
+    "class_name",
+    "target",
+    "choice",
+    "choice_step",
+    "correct",
+    "canvases",
+    "probs",
+    "sketch",
+    "sender_image",
+    "context",
+    "context_classes",
 )

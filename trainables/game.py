@@ -60,6 +60,7 @@ class Rollout:
         return self.chose & (self.actions.gather(1, idx)[:, 0] == self.target_)
 
     target_: torch.Tensor | None = None
+    canvases: torch.Tensor | None = None  # [B, R, 1, H, W] each step's canvas (keep_canvases)
 
 
 class Agents(nn.Module):
@@ -97,6 +98,7 @@ def rollout(
     timeout_reward: float = -1.0,
     bootstrap_last: bool = False,
     generator: torch.Generator | None = None,
+    keep_canvases: bool = False,
 ) -> Rollout:
     """Play every game of ``batch`` for up to ``steps`` sender steps.
 
@@ -105,6 +107,7 @@ def rollout(
     ``timeout_reward``: the reward of waiting through the last step, a failed game.
     ``bootstrap_last`` (with ``with_values``): when the games reach the last step T - 1, the
     sender draws step T too, for v_phi(X_T) alone: the value of waiting at T - 1.
+    ``keep_canvases``: keep the canvas after every step in ``Rollout.canvases`` (game viewer).
     """
     b = batch.target.shape[0]
     m = batch.context_feats.shape[1]
@@ -119,7 +122,7 @@ def rollout(
     ended = torch.zeros(b, dtype=torch.bool, device=dev)
     final = canvas
     rec: dict[str, list[torch.Tensor]] = {
-        k: [] for k in ("probs", "act", "done", "rew", "val", "nval", "kway")
+        k: [] for k in ("probs", "act", "done", "rew", "val", "nval", "kway", "canv")
     }
 
     def draw(canvas: torch.Tensor, t: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -158,6 +161,8 @@ def rollout(
         reward = torch.where(done & choose, correct.float() * 2 - 1, 0.0)
         rec["rew"].append(torch.where(timeout, timeout_reward, reward))
         rec["kway"].append(logits[:, :m].detach().argmax(-1))
+        if keep_canvases:
+            rec["canv"].append(canvas_next.detach())
         if with_values:
             rec["nval"].append(next_value(prev_f, cur_f))
             rec["val"].append(
@@ -200,4 +205,5 @@ def _finish(rec, final, steps, target, with_values) -> Rollout:
         steps,
     )
     out.target_ = target
+    out.canvases = stack.get("canv")
     return out

@@ -19,6 +19,7 @@ from trainables.agents import build_agents, features, to_tensor_images
 from trainables.columns import METRIC_COLUMNS
 from trainables.config import TrialConfig
 from trainables.game import Batch, Rollout, rollout
+from trainables.record import record_games
 from trainables.surrogate import reinforce_cumulative, reinforce_final, surrogate_losses
 
 SPLITS = ("seen", "unseen_instance", "unseen_class")
@@ -30,6 +31,7 @@ class Sink(Protocol):
     def metrics(self, rows: list[dict]) -> None: ...
     def evals(self, rows: list[dict]) -> None: ...
     def canvases(self, iteration: int, arrays: dict[str, np.ndarray]) -> None: ...
+    def games(self, iteration: int, rows: list[dict]) -> None: ...
     def checkpoint(self, state: bytes, iteration: int, last: dict) -> None: ...
 
 
@@ -225,9 +227,9 @@ class Trial:
 
     # ---------------------------------------------------------------- evaluation
     @torch.no_grad()
-    def _play(self, batch: Batch) -> Rollout:
+    def _play(self, batch: Batch, keep_canvases: bool = False) -> Rollout:
         return rollout(self.agents, batch, self.cfg.steps, early_decision=self.early_decision,
-                       timeout_reward=self.cfg.game.timeout_reward)
+                       timeout_reward=self.cfg.game.timeout_reward, keep_canvases=keep_canvases)
 
     def validate(self) -> dict[str, float]:
         """10 (val_batches) random seen batches, greedy; the k-step probe from the same games."""
@@ -388,4 +390,5 @@ def _evaluate(trial: Trial, games, sink: Sink, ident: dict) -> dict[str, float]:
     import json
 
     sink.canvases(i, {**arrays, "meta": np.asarray(json.dumps(meta))})
+    sink.games(i, record_games(trial, games, {**ident, "iteration": i}))
     return {f"test_{r['split']}_acc": r["acc"] for r in rows}

@@ -110,6 +110,7 @@ def test_start_drops_results_after_the_resume_point(tmp_path):
     for it in (3, 6):
         sink.evals([{"iteration": it, "split": "seen", "acc": 1.0, "steps": 1.0, "games": 1}])
         sink.canvases(it, {"canvases": np.zeros((1, 2, 2), np.uint8)})
+        sink.games(it, [game_row(it)])
     sink_at(tmp_path, 3)  # the checkpoint was at 3: rows 4..6 are from a lost future
     names = files(tmp_path, "metrics")
     assert f"{T}__0000001-0000003.parquet" in names
@@ -120,6 +121,29 @@ def test_start_drops_results_after_the_resume_point(tmp_path):
     assert read_parts(str(tmp_path), trial=T)["iteration"].to_pylist() == [1, 2, 3]
     assert files(tmp_path, "evals") == ["complete_s1_g0.85__0000003.parquet"]
     assert files(tmp_path, f"sketches/{T}") == ["iter_3.npz"]
+    assert files(tmp_path, "games") == ["complete_s1_g0.85__0000003.parquet"]
+
+
+def game_row(it: int) -> dict:
+    return {
+        "iteration": it, "split": "seen", "game": 4, "label": 2, "class_name": "c2",
+        "target": 1, "choice": 1, "choice_step": 2, "correct": True,
+        "canvases": [b"png1", b"png2"], "probs": [[0.1, 0.2, 0.3, 0.4], [0.0, 1.0, 0.0, 0.0]],
+        "sketch": b"s", "sender_image": b"i", "context": [b"a", b"b", b"c"],
+        "context_classes": ["c0", "c2", "c1"],
+    }  # fmt: skip
+
+
+def test_games_part_holds_lists_of_images_and_probabilities(tmp_path):
+    sink = sink_at(tmp_path)
+    sink.games(0, [game_row(0), {**game_row(0), "game": 5, "correct": False}])
+    sink.games(0, [])  # nothing recorded: no part
+    t = read_parts(str(tmp_path), "games")
+    assert t.schema == storage.GAMES_SCHEMA and t.num_rows == 2
+    r = t.to_pylist()[0]
+    assert r["trial"] == T and r["seed"] == 1 and r["gamma"] == 0.85 and r["iteration"] == 0
+    assert r["canvases"] == [b"png1", b"png2"] and r["probs"][1] == [0.0, 1.0, 0.0, 0.0]
+    assert t["correct"].to_pylist() == [True, False]
 
 
 def test_truncated_part_is_skipped_with_a_warning(tmp_path):

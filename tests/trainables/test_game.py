@@ -11,6 +11,7 @@ from trainables.trainable import Trial, run_trial
 class MemorySink:
     def __init__(self):
         self.rows, self.eval_rows, self.sketches, self.states = [], [], {}, {}
+        self.game_rows = {}
 
     def start(self, iteration, config):
         self.started = iteration
@@ -23,6 +24,9 @@ class MemorySink:
 
     def canvases(self, iteration, arrays):
         self.sketches[iteration] = arrays
+
+    def games(self, iteration, rows):
+        self.game_rows[iteration] = rows
 
     def checkpoint(self, state, iteration, last):
         self.states[iteration] = state
