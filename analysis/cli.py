@@ -35,7 +35,8 @@ def run(args: argparse.Namespace, **hooks: Any) -> int:
     from analysis.report import write_report
 
     path = write_report(args.experiment, out=args.out, setting=args.setting, at=args.at, **hooks)
-    print(f"wrote {path}")
+    page = path.with_name("report.html")
+    print(f"wrote {path}" + (f" and {page}" if page.exists() else ""))
     return 0
 
 

@@ -16,14 +16,14 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis import conventions, curves, tables
+from analysis import conventions, curves, html, tables
 from analysis.aggregate import label, setting_rank
 from analysis.load import Results, load
 from trainables.errors import UserError
 
 FIXED_OUTPUTS = [
     "curves.png", "steps.png", "kstep.png", "table1.csv", "table1.md", "symbolicity.csv",
-    "symbolicity.png", "semanticity.csv", "report.md",
+    "symbolicity.png", "semanticity.csv", "report.md", "report.html",
 ]  # fmt: skip
 
 
@@ -134,7 +134,7 @@ def write_report(
     images_fn: conventions.ImagesFn | None = None,
 ) -> Path:
     """Write every output of ``exp_dir`` into ``out`` (default ``<exp_dir>/analysis``) and
-    return the path of its report.md. ``at``: the iteration of Table 1 and the conventions
+    return the path of its report.md (report.html beside it: the same, and the game viewer). ``at``: the iteration of Table 1 and the conventions
     (default each trial's last evaluation); ``setting``: the k-step plot's setting."""
     exp_dir = Path(exp_dir)
     log = _Log()
@@ -202,7 +202,13 @@ def write_report(
                 sym, out / "symbolicity.png", chance
             )
     _per_setting(results, sketches, out, log)
-    return _write_md(results, out, log, table, sym, sem, kstep_setting)
+    md = _write_md(results, out, log, table, sym, sem, kstep_setting)
+    notes = len(log.notes)
+    with log.step("report.html"):
+        log.made["report.html"] = html.write_html(md, results, out / "report.html")
+    if len(log.notes) > notes:  # report.md says why report.html is missing or partial
+        md = _write_md(results, out, log, table, sym, sem, kstep_setting)
+    return md
 
 
 def _per_setting(

@@ -5,12 +5,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from analysis.load import EVALS_COLUMNS, METRIC_VALUES, METRICS_COLUMNS, SPLITS
+from sketchsweep.storage import GAMES_SCHEMA
 
 N_CLASSES, PER_CLASS, SIDE = 6, 6, 16
 CLASS_NAMES = [f"class{i}" for i in range(N_CLASSES)]
@@ -99,8 +101,10 @@ def make_experiment(
     sketches: bool = True,
     evals: bool = True,
     planned: int | None = None,
+    games: bool = False,
 ) -> Path:
-    """Metrics in parts of ``part`` iterations, evals and sketches every ``test_every``."""
+    """Metrics in parts of ``part`` iterations, evals and sketches every ``test_every``, and
+    with ``games`` recorded games (GAMES_PER_SPLIT per split) at the same points."""
     rng = np.random.default_rng(0)
     for sub in ("metrics", "evals", "configs"):
         (root / sub).mkdir(parents=True, exist_ok=True)
@@ -142,6 +146,12 @@ def make_experiment(
                     write_parquet(df, EVALS_COLUMNS, root / "evals" / f"{trial}__{it}.parquet")
                 if sketches:
                     write_sketches(root, setting, seed, gamma, it, rng)
+                if games:
+                    first = it == test_every
+                    rows = game_rows(setting, seed, gamma, it, images=first)
+                    (root / "games").mkdir(exist_ok=True)
+                    table = pa.Table.from_pylist(rows, schema=GAMES_SCHEMA)
+                    pq.write_table(table, root / "games" / f"{trial}__{it:07d}.parquet")
     return root
 
 
@@ -160,3 +170,53 @@ def fake_images(meta, config):
     c = canvases_for(0, 0, rng)
     labels = np.repeat(np.arange(N_CLASSES), PER_CLASS)
     return np.repeat(c[..., None], 3, axis=-1), labels, CLASS_NAMES
+
+
+GAMES_PER_SPLIT = {"seen": 3, "unseen_instance": 3, "unseen_class": 2}
+M = 3
+
+
+def _png(img: np.ndarray) -> bytes:
+    return cv2.imencode(".png", img)[1].tobytes()
+
+
+def fake_canvas(game: int, iteration: int, step: int) -> bytes:
+    """A PNG canvas: one more white stroke per step, placed by the game and iteration."""
+    c = np.zeros((SIDE, SIDE), np.uint8)
+    for k in range(step + 1):
+        y = (game + iteration // 20 + 3 * k) % SIDE
+        c[y, : SIDE // 2 + k] = 255
+    return _png(c)
+
+
+def game_rows(setting, seed, gamma, iteration, images: bool) -> list[dict]:
+    """Recorded games (docs/layout.md, games) of one evaluation point: game g of a split is
+    class g, ends at step 1 + (g + iteration // 20) % 3, right when g is even; the fixed
+    images only in the rows of the first point (``images``), as the trainable does."""
+    rows = []
+    for split, n in GAMES_PER_SPLIT.items():
+        for g in range(n):
+            steps = 1 + (g + iteration // 20) % 3
+            target = g % M
+            choice = target if g % 2 == 0 else (target + 1) % M
+            probs = [[0.1, 0.1, 0.1, 0.7] for _ in range(steps - 1)]
+            last = [0.05] * (M + 1)
+            last[choice] = 1 - 0.05 * M
+            rgb = np.full((SIDE, SIDE, 3), 40 * g, np.uint8)
+            rows.append(
+                {
+                    "trial": trial_name(setting, seed, gamma), "setting": setting, "seed": seed,
+                    "gamma": gamma, "iteration": iteration, "split": split, "game": g,
+                    "label": g, "class_name": CLASS_NAMES[g], "target": target,
+                    "choice": choice, "choice_step": steps, "correct": choice == target,
+                    "canvases": [fake_canvas(g, iteration, k) for k in range(steps)],
+                    "probs": probs + [last],
+                    "sketch": fake_canvas(g, 0, 2) if images else b"",
+                    "sender_image": _png(rgb) if images else b"",
+                    "context": [_png(rgb + 10 * j) for j in range(M)] if images else [],
+                    "context_classes": [
+                        CLASS_NAMES[(g + j - target) % N_CLASSES] for j in range(M)
+                    ],
+                }
+            )  # fmt: skip
+    return rows
