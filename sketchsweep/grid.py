@@ -11,6 +11,7 @@ dataset: emoji40       # bundled name or a folder
 overrides: {iterations: 3000}   # any flat TrialConfig field but setting, seed, gamma, dataset
 resources: {cpu: 1, gpu: 0}     # per trial; threads defaults to the cpu count
 max_failures: 1        # retries of a failed trial (from its last checkpoint)
+loggers: [tensorboard] # opt-in loggers beside the Parquet results (sketchsweep.loggers)
 ```
 """
 
@@ -38,6 +39,7 @@ _DEFAULTS: dict[str, Any] = {
     "overrides": {},
     "resources": {"cpu": 1, "gpu": 0},
     "max_failures": 1,
+    "loggers": [],
 }
 _REQUIRED = ("name", "settings", "seeds")
 ALLOWED = (*_REQUIRED, *_DEFAULTS)
@@ -69,6 +71,8 @@ class Grid:
     """Per-trial Ray resources {cpu, gpu}."""
     max_failures: int = 1
     """Retries of a failed trial from its last checkpoint."""
+    loggers: tuple[str, ...] = ()
+    """Opt-in loggers (sketchsweep.loggers.LOGGERS); not part of what defines the trials."""
     path: str = field(default="", compare=False)
     """The file this grid was read from (for messages)."""
 
@@ -191,6 +195,7 @@ def parse(raw: Any, path: str = "<grid>") -> Grid:
         overrides=overrides,
         resources=resources,
         max_failures=mf,
+        loggers=_loggers(g["loggers"], path),
         path=path,
     )
     try:
@@ -236,6 +241,20 @@ def _list_of(v: Any, key: str, path: str) -> list[Any]:
             raise GridError(f"{path}: {key}: {x!r} is listed twice")
         seen.add(x)
     return v
+
+
+def _loggers(v: Any, path: str) -> tuple[str, ...]:
+    from sketchsweep.loggers import LOGGERS
+
+    known = ", ".join(LOGGERS)
+    if not isinstance(v, list):
+        raise GridError(f"{path}: loggers must be a list like [tensorboard], got {v!r}")
+    for x in v:
+        if x not in LOGGERS:
+            raise GridError(f"{path}: loggers: unknown logger {x!r}: use {known} or none")
+    if len(set(v)) < len(v):
+        raise GridError(f"{path}: loggers: a logger is listed twice in {v!r}")
+    return tuple(v)
 
 
 def _overrides(v: Any, path: str) -> dict[str, Any]:

@@ -16,7 +16,6 @@ import hashlib
 import json
 import logging
 import os
-import shlex
 import shutil
 import sys
 import tempfile
@@ -27,7 +26,8 @@ from typing import Any
 import pyarrow.fs as pafs
 
 from sketchsweep.grid import BUNDLED_DATASETS, Grid, GridError, diff, load, trial_name
-from sketchsweep.progress import duration, first_line, flat_trial_name
+from sketchsweep.loggers import LoggedSink, check_loggers
+from sketchsweep.progress import flat_trial_name, resume_command, summarise
 from sketchsweep.storage import (
     ParquetSink,
     StorageWarning,
@@ -71,6 +71,10 @@ def launch(
         storage = os.path.abspath(os.path.expanduser(storage))
     exp_dir = join(storage, grid.name)
     check_storage(storage)
+    try:
+        check_loggers(grid.loggers, storage)
+    except UserError as e:
+        raise GridError(f"{grid.path}: {e}") from None
     check_dataset(grid)
     check_unchanged(exp_dir, grid)
     try:
@@ -290,7 +294,12 @@ class TuneSink(ParquetSink):
 
 
 def train_trial(
-    config: dict, exp_dir: str, senders: dict, sender_of: dict, run_trial: Callable | None = None
+    config: dict,
+    exp_dir: str,
+    senders: dict,
+    sender_of: dict,
+    run_trial: Callable | None = None,
+    loggers: tuple[str, ...] = (),
 ) -> None:
     """The Tune function trainable: one trial, resumed from Tune's checkpoint if any."""
     import torch
@@ -308,7 +317,11 @@ def train_trial(
     if ckpt is not None:
         state = tune_state(ckpt.filesystem, ckpt.path, first_unreadable(exp_dir, name))
     sink = TuneSink(exp_dir, name)
-    summary = run_trial(cfg, sink, state=state, sender_init=senders[sender_of[name]])
+    logged = LoggedSink(sink, loggers, join(exp_dir, name))
+    try:
+        summary = run_trial(cfg, logged, state=state, sender_init=senders[sender_of[name]])
+    finally:
+        logged.close()
     final = {k: v for k, v in (summary or {}).items() if isinstance(v, (int, float, str, bool))}
     tune.report({**sink.reported, **final})
 
@@ -383,7 +396,12 @@ def run_tuner(
 
     with _quiet_tune():
         fn = tune.with_parameters(
-            train_trial, exp_dir=exp_dir, senders=senders, sender_of=sender_of, run_trial=run_trial
+            train_trial,
+            exp_dir=exp_dir,
+            senders=senders,
+            sender_of=sender_of,
+            run_trial=run_trial,
+            loggers=grid.loggers,
         )
         trainable = tune.with_resources(fn, dict(grid.resources))
         if tune.Tuner.can_restore(exp_dir):
@@ -412,52 +430,3 @@ def run_tuner(
             )
         print(f"running {len(trials)} trials of {grid.name} into {exp_dir}", flush=True)
         return tuner.fit()
-
-
-def resume_command(grid_path: str, address: str | None, storage: str | None) -> str:
-    """The command line that resumes this launch (the same one)."""
-    argv = ["python", "-m", "sketchsweep", "launch", grid_path]
-    argv += ["--address", address] if address else []
-    argv += ["--storage", storage] if storage else []
-    return shlex.join(argv)
-
-
-def summarise(results: Any, resume: str | None = None) -> int:
-    """Print each trial's outcome and wall time (Tune's time_total_s, over every run of it),
-    and, unless all finished, ``resume`` as the last line; 0 if all finished."""
-    rows = []
-    # ERROR from Tune fails a trial; DONE needs all its iterations (a restored trial's last
-    # result may lack done=True, and after a Ctrl-C Tune may call a stopped trial TERMINATED).
-    trials = getattr(getattr(results, "_experiment_analysis", None), "trials", None)
-    statuses = [t.status for t in trials] if trials is not None else [None] * len(results)
-    for i, (r, tune_status) in enumerate(zip(results, statuses)):
-        # A trial stopped (Ctrl-C) before it started has no result, so r.config is None:
-        # its config is still on Tune's trial.
-        config = r.config or (trials[i].config if trials is not None else None) or {}
-        name = flat_trial_name(config["trial"]) if "trial" in config else f"trial {i}"
-        m = r.metrics or {}
-        total = config.get("trial", {}).get("iterations")
-        finished = m.get("done") or (total is not None and m.get("iteration") == total)
-        if r.error is not None or tune_status == "ERROR":
-            status = "FAILED"
-        elif finished and tune_status in ("TERMINATED", None):
-            status = "DONE"
-        else:
-            status = "UNFINISHED"
-        rows.append((name, status, m, r.error, total))
-    ok = sum(r[1] == "DONE" for r in rows)
-    print(f"summary: {ok}/{len(rows)} trials finished", flush=True)
-    for name, status, m, err, total in sorted(rows, key=lambda r: r[0]):
-        val = m.get("val_acc")
-        val_s = f"{val:.3f}" if isinstance(val, (int, float)) else "-"
-        it = f"{m.get('iteration', '-')}/{total if total is not None else '-'}"
-        line = (
-            f"  {name:<28} {status:<10} iter {it:>11} val_acc {val_s}"
-            f" wall {duration(m.get('time_total_s')):>7}"
-        )
-        if err is not None:
-            line += f"  error: {first_line(err)}"
-        print(line, flush=True)
-    if ok < len(rows) and resume:
-        print(f"to resume (finished trials are kept): {resume}", flush=True)
-    return 0 if ok == len(rows) else 1

@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+import shlex
 import time
 from typing import Any
 
@@ -191,3 +192,52 @@ def first_line(error: Any) -> str:
     lines = [ln.strip() for ln in str(error).strip().splitlines() if ln.strip()]
     # Ray appends the original exception as the last line ("ValueError: ..."): prefer it.
     return lines[-1] if lines else type(error).__name__
+
+
+def resume_command(grid_path: str, address: str | None, storage: str | None) -> str:
+    """The command line that resumes this launch (the same one)."""
+    argv = ["python", "-m", "sketchsweep", "launch", grid_path]
+    argv += ["--address", address] if address else []
+    argv += ["--storage", storage] if storage else []
+    return shlex.join(argv)
+
+
+def summarise(results: Any, resume: str | None = None) -> int:
+    """Print each trial's outcome and wall time (Tune's time_total_s, over every run of it),
+    and, unless all finished, ``resume`` as the last line; 0 if all finished."""
+    rows = []
+    # ERROR from Tune fails a trial; DONE needs all its iterations (a restored trial's last
+    # result may lack done=True, and after a Ctrl-C Tune may call a stopped trial TERMINATED).
+    trials = getattr(getattr(results, "_experiment_analysis", None), "trials", None)
+    statuses = [t.status for t in trials] if trials is not None else [None] * len(results)
+    for i, (r, tune_status) in enumerate(zip(results, statuses)):
+        # A trial stopped (Ctrl-C) before it started has no result, so r.config is None:
+        # its config is still on Tune's trial.
+        config = r.config or (trials[i].config if trials is not None else None) or {}
+        name = flat_trial_name(config["trial"]) if "trial" in config else f"trial {i}"
+        m = r.metrics or {}
+        total = config.get("trial", {}).get("iterations")
+        finished = m.get("done") or (total is not None and m.get("iteration") == total)
+        if r.error is not None or tune_status == "ERROR":
+            status = "FAILED"
+        elif finished and tune_status in ("TERMINATED", None):
+            status = "DONE"
+        else:
+            status = "UNFINISHED"
+        rows.append((name, status, m, r.error, total))
+    ok = sum(r[1] == "DONE" for r in rows)
+    print(f"summary: {ok}/{len(rows)} trials finished", flush=True)
+    for name, status, m, err, total in sorted(rows, key=lambda r: r[0]):
+        val = m.get("val_acc")
+        val_s = f"{val:.3f}" if isinstance(val, (int, float)) else "-"
+        it = f"{m.get('iteration', '-')}/{total if total is not None else '-'}"
+        line = (
+            f"  {name:<28} {status:<10} iter {it:>11} val_acc {val_s}"
+            f" wall {duration(m.get('time_total_s')):>7}"
+        )
+        if err is not None:
+            line += f"  error: {first_line(err)}"
+        print(line, flush=True)
+    if ok < len(rows) and resume:
+        print(f"to resume (finished trials are kept): {resume}", flush=True)
+    return 0 if ok == len(rows) else 1

@@ -1,4 +1,5 @@
-"""Fixtures of the launcher tests: a toy class-folder dataset, tiny configs, grid files."""
+"""Fixtures of the launcher tests: a toy class-folder dataset, tiny configs, grid files, and
+launch() with the fake run_trial."""
 
 from __future__ import annotations
 
@@ -7,8 +8,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+import ray.cloudpickle
+import sketchsweep_fakes as fakes
 import yaml
 from sketchsweep_fakes import TINY
+
+from sketchsweep import launch as launch_mod
+from sketchsweep.grid import trial_name
 
 
 @pytest.fixture(scope="session")
@@ -57,3 +63,23 @@ def write_grid(tmp_path):
         return path
 
     return write
+
+
+@pytest.fixture
+def fake_launch(monkeypatch, tmp_path):
+    """launch() with the fake run_trial (pickled by value into the workers), no pretraining
+    and no dataset check (the fake trials read no data)."""
+    ray.cloudpickle.register_pickle_by_value(fakes)
+    monkeypatch.setattr(launch_mod, "check_data", lambda trials: None)
+    monkeypatch.setenv("FAKE_FAIL_DIR", str(tmp_path / "failed"))
+    monkeypatch.setenv("FAKE_FAIL_AT", "5")
+    (tmp_path / "failed").mkdir()
+    monkeypatch.setattr(
+        launch_mod, "pretrain", lambda trials: ({"x": b""}, {trial_name(c): "x" for c in trials})
+    )
+
+    def run(path) -> int:
+        return launch_mod.launch(str(path), _run_trial=fakes.run_trial)
+
+    yield run
+    ray.cloudpickle.unregister_pickle_by_value(fakes)

@@ -38,6 +38,9 @@ TINY = {
     "unseen_class_per_class": 2,
 }
 
+# A fake sweep's trials: 6 iterations, a checkpoint every 2, tests at 0, 3 and 6.
+FAKE = {"iterations": 6, "flush_every": 2, "test_every": 3, "val_every": 2}
+
 
 def run_trial(cfg, sink, state=None, sender_init=None, dataset=None):
     it = json.loads(state)["iteration"] if state else 0

@@ -20,43 +20,21 @@ from pathlib import Path
 import psutil
 import pytest
 import ray
-import ray.cloudpickle
-import sketchsweep_fakes as fakes
-from sketchsweep_fakes import TINY
+from sketchsweep_fakes import FAKE, TINY
+from tb_events import read_events, scalars
 
 from sketchsweep import launch as launch_mod
 from sketchsweep.cli import main
-from sketchsweep.grid import load, trial_name
+from sketchsweep.grid import load
 from sketchsweep.storage import read_parts
 
 ROOT = Path(__file__).parents[2]
-FAKE = {"iterations": 6, "flush_every": 2, "test_every": 3, "val_every": 2}
 
 
 @pytest.fixture(autouse=True)
 def _no_ray_left():
     yield
     assert not ray.is_initialized()
-
-
-@pytest.fixture
-def fake_launch(monkeypatch, tmp_path):
-    """launch() with the fake run_trial (pickled by value into the workers), no pretraining
-    and no dataset check (the fake trials read no data)."""
-    ray.cloudpickle.register_pickle_by_value(fakes)
-    monkeypatch.setattr(launch_mod, "check_data", lambda trials: None)
-    monkeypatch.setenv("FAKE_FAIL_DIR", str(tmp_path / "failed"))
-    monkeypatch.setenv("FAKE_FAIL_AT", "5")
-    (tmp_path / "failed").mkdir()
-    monkeypatch.setattr(
-        launch_mod, "pretrain", lambda trials: ({"x": b""}, {trial_name(c): "x" for c in trials})
-    )
-
-    def run(path) -> int:
-        return launch_mod.launch(str(path), _run_trial=fakes.run_trial)
-
-    yield run
-    ray.cloudpickle.unregister_pickle_by_value(fakes)
 
 
 def parts(exp: Path) -> dict[str, tuple[int, int]]:
@@ -217,7 +195,12 @@ def test_failed_trial_is_reported_and_resumed_by_a_relaunch(
 
 @pytest.mark.slow
 def test_real_trials_on_local_ray(write_grid, tmp_path, toy_dataset, capsys):
-    path = write_grid(settings=["complete", "retrieve"], seeds=[0, 1], dataset=str(toy_dataset))
+    path = write_grid(
+        settings=["complete", "retrieve"],
+        seeds=[0, 1],
+        dataset=str(toy_dataset),
+        loggers=["tensorboard"],
+    )
     assert main(["launch", str(path)]) == 0
     out = capsys.readouterr().out
     assert "summary: 4/4 trials finished" in out, out
@@ -228,6 +211,16 @@ def test_real_trials_on_local_ray(write_grid, tmp_path, toy_dataset, capsys):
     assert max_overlap(tune_spans(exp)) >= 2, tune_spans(exp)  # side by side on 2 CPUs
     m = read_parts(str(exp)).to_pandas()
     assert m["train_acc"].between(0, 1).all() and (m["iter_time_s"] > 0).all()
+    games = read_parts(str(exp), "games").to_pandas()
+    assert len(games) == 4 * 3 * (3 + 3 + 3)  # 4 trials, 3 points, a game per class and split
+    for trial in ("complete_s0_g0.85", "retrieve_s1_g0.85"):  # the logger saw the same
+        events = read_events(exp / trial / "tensorboard")
+        got = scalars(events)
+        assert sorted(got["train_acc"]) == list(range(1, 7))
+        mine = m[m["trial"] == trial].set_index("iteration")["train_acc"]
+        assert got["train_acc"] == pytest.approx(mine.to_dict(), abs=1e-6)
+        strips = {(v.tag, e.step) for e in events for v in e.summary.value if v.HasField("image")}
+        assert len(strips) == 3 * 3 and {s for _, s in strips} == {0, 3, 6}
 
     before = parts(exp)
     assert main(["launch", str(path)]) == 0
