@@ -68,7 +68,10 @@ class Progress(tune.Callback):
         self._t0: float | None = None
 
     def __getstate__(self) -> dict[str, Any]:  # pickled into Tune's state: start afresh
-        return {"every": self.every, "rows": {}, "_last_table": 0.0, "_t0": None}
+        return {"every": self.every}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:  # also a Progress of older code
+        self.__init__(state.get("every", 30.0))
 
     def _row(self, trial: Any) -> dict[str, Any]:
         if self._t0 is None:

@@ -22,6 +22,7 @@ EVERY = [
     "symbolicity.png",
     "semanticity.csv",
     "report.md",
+    "report.html",
 ]
 
 
@@ -37,6 +38,7 @@ def test_writes_every_output(experiment, tmp_path):
     assert "## Notes" not in md, md
     assert "9 trials" in md and "seeds 0, 1, 2" in md and "all trials reached" in md
     assert "![validation accuracy](curves.png)" in md and "| complete | 56.00 ± 2.00 (2.00)" in md
+    assert "No recorded games yet" in (out / "report.html").read_text()  # no games/ here
 
 
 def test_partial_sweep_is_a_snapshot_with_notes(tmp_path):
