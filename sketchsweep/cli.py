@@ -129,6 +129,7 @@ def run_one(cfg: Any, out: str) -> int:
 
 def _PrintingSink(out: str, name: str, total: int) -> Any:
     """A ParquetSink that prints a progress line at every checkpoint (every flush)."""
+    from sketchsweep.progress import duration
     from sketchsweep.storage import ParquetSink
 
     class PrintingSink(ParquetSink):
@@ -147,8 +148,10 @@ def _PrintingSink(out: str, name: str, total: int) -> Any:
                 for k in ("train_acc", "val_acc", "val_steps")
                 if isinstance(last.get(k), (int, float))
             )
+            eta = duration((total - iteration) / rate if rate > 0 else None)
             print(
-                f"{time.strftime('%H:%M:%S')} {name} {iteration}/{total} {vals} ({rate:.2f} it/s)",
+                f"{time.strftime('%H:%M:%S')} {name} {iteration}/{total} {vals} "
+                f"({rate:.2f} it/s, ETA {eta})",
                 flush=True,
             )
 

@@ -42,6 +42,13 @@ TINY = {
 FAKE = {"iterations": 6, "flush_every": 2, "test_every": 3, "val_every": 2}
 
 
+def eta_fits(eta: float, left: int, rate: str) -> bool:
+    """An ETA printed in whole seconds fits ``left`` iterations at a speed printed as ``rate``
+    (two decimals): within half a second of left / speed for some speed that rounds to it."""
+    r = float(rate)
+    return left / (r + 0.005) - 0.5 <= eta <= left / max(r - 0.005, 1e-9) + 0.5
+
+
 def run_trial(cfg, sink, state=None, sender_init=None, dataset=None):
     it = json.loads(state)["iteration"] if state else 0
     flat = cfg.to_flat()

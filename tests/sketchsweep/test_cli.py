@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 import torch
-from sketchsweep_fakes import TINY
+from sketchsweep_fakes import TINY, eta_fits
 
 from sketchsweep.cli import main, parse_sets
 from sketchsweep.storage import read_parts
@@ -99,6 +100,10 @@ def test_trial_runs_resumes_and_refuses_another_config(tmp_path, toy_dataset, ca
     assert main(argv) == 0
     printed = capsys.readouterr().out
     assert "one-step_s1_g0.9 2/6" in printed and "one-step_s1_g0.9 6/6" in printed
+    m = re.search(r"one-step_s1_g0\.9 2/6 .*\(([\d.]+) it/s, ETA (?:(\d+)m)?(\d+)s\)", printed)
+    eta = 60 * int(m[2] or 0) + int(m[3])
+    assert eta_fits(eta, 4, m[1]), printed  # 4 iterations left
+    assert re.search(r"one-step_s1_g0\.9 6/6 .*, ETA 0s\)", printed), printed
     m = read_parts(str(out)).to_pandas()
     assert m["iteration"].tolist() == [1, 2, 3, 4, 5, 6]
     assert m["val_acc"].notna().tolist() == [False, True, False, True, False, True]

@@ -20,7 +20,7 @@ from pathlib import Path
 import psutil
 import pytest
 import ray
-from sketchsweep_fakes import FAKE, TINY
+from sketchsweep_fakes import FAKE, TINY, eta_fits
 from tb_events import read_events, scalars
 
 from sketchsweep import launch as launch_mod
@@ -334,7 +334,7 @@ def test_progress_shows_totals_speeds_etas_and_wall_times(
         assert r["total"] == "6" and 1 <= int(r["it"]) <= 6
         rate = float(r["rate"])
         assert 0 < rate <= 10.5, r  # at most one iteration per 0.1 s sleep
-        assert abs(seconds(r["eta"]) - (6 - int(r["it"])) / rate) <= 0.5 + 1e-9, r
+        assert eta_fits(seconds(r["eta"]), 6 - int(r["it"]), r["rate"]), r
     assert max(float(r["rate"]) for r in running) > 2, out  # past the workers' start-up
     assert any(r["status"] == "PENDING" and r["it"] == "0" for r in rows), out  # 3 trials, 2 CPUs
     etas = [seconds(h["eta"]) for h in heads if h["eta"] != "-"]
