@@ -25,6 +25,15 @@ def test_chosen_games_are_the_first_of_each_class():
     assert chosen_games(labels, sender).tolist() == [2, 0, 1]
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _one_thread():
+    """One torch thread: on a busy 2-core machine two threads' syncs made this 50x slower."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 @pytest.fixture(scope="module")
 def trial(toy_dataset):
     return Trial(_cfg(toy_dataset, setting="complete"))
@@ -64,16 +73,15 @@ def test_recorded_games_replay_the_test(trial):
         assert not np.array_equal(a, b)
 
 
-def test_run_trial_records_games_at_every_evaluation_point(toy_dataset):
-    sinks = {}
-    for seed in (0, 1):
-        sinks[seed] = MemorySink()
-        run_trial(_cfg(toy_dataset, setting="one-step", seed=seed), sinks[seed])
-    assert sorted(sinks[0].game_rows) == sorted(sinks[0].sketches) == [0, 3, 6]
-    picks = [[(r["split"], r["game"]) for r in s.game_rows[6]] for s in sinks.values()]
-    assert picks[0] == picks[1] and len(picks[0]) == 5 + 5 + 3  # classes of the splits
-    assert all(
-        r["iteration"] == 6 and r["trial"] == "one-step_s1_g0.85" for r in sinks[1].game_rows[6]
-    )
-    assert all(r["choice_step"] == 1 for r in sinks[0].game_rows[3])  # one-step: one step
-    assert torch.is_tensor(torch.as_tensor(sinks[0].game_rows[0][0]["probs"]))
+def test_run_trial_records_games_at_every_evaluation_point(toy_dataset, trial):
+    sink = MemorySink()
+    run_trial(_cfg(toy_dataset, setting="one-step", seed=1), sink)
+    assert sorted(sink.game_rows) == sorted(sink.sketches) == [0, 3, 6]
+    games = {s: test_games(trial.ds, s) for s in SPLITS}
+    other = record_games(trial, games, {"iteration": 0})  # complete, seed 0: the same games
+    picks = [(r["split"], r["game"]) for r in sink.game_rows[6]]
+    assert picks == [(r["split"], r["game"]) for r in other] and len(picks) == 5 + 5 + 3
+    assert all(r["iteration"] == 6 and r["trial"] == "one-step_s1_g0.85" for r in sink.game_rows[6])
+    assert all(r["choice_step"] == 1 for r in sink.game_rows[3])  # one-step: one step
+    assert all(r["sketch"] and len(r["context"]) == 3 for r in sink.game_rows[0])
+    assert not any(r["sketch"] or r["context"] for r in sink.game_rows[6])  # iteration 0 only
