@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import os
-import uuid
+import time
 from typing import Any
 
 import cv2
@@ -61,10 +61,11 @@ class TensorBoard:
     def __init__(self, folder: str, start: int) -> None:
         from tensorboardX import SummaryWriter
 
-        # purge_step: events at or after it, from a run that died after its checkpoint, go. A
-        # unique suffix: a retry within the same second must not overwrite the earlier file.
+        # purge_step: events at or after it, from a run that died after its checkpoint, go.
+        # The file name holds the second it was made; a suffix in nanoseconds keeps a retry
+        # within that second from overwriting the earlier file, and sorts after it.
         self.writer = SummaryWriter(
-            folder, purge_step=start + 1 if start else None, filename_suffix=f".{uuid.uuid4().hex}"
+            folder, purge_step=start + 1 if start else None, filename_suffix=f".{time.time_ns()}"
         )
 
     def metrics(self, rows: list[dict[str, Any]]) -> None:

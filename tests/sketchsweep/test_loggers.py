@@ -1,13 +1,13 @@
 """Opt-in loggers: refused with one line before any trial when they cannot run; TensorBoard's
-event files, read back record by record, hold a scalar for every iteration and game strips."""
+event files, read back record by record, hold game strips and survive a resume. (A sweep's
+event files, a scalar for every iteration: test_launch.test_real_trials_on_local_ray.)"""
 
 from __future__ import annotations
 
 import cv2
 import numpy as np
 import pytest
-from sketchsweep_fakes import FAKE
-from tb_events import read_events, scalars
+from tb_events import read_events
 from tensorboardX.proto import event_pb2
 
 from sketchsweep import launch as launch_mod
@@ -32,22 +32,6 @@ def test_bad_loggers_are_one_line_exit_2(
     err = capsys.readouterr().err
     assert says in err and err.count("\n") == 1, err
     assert not (tmp_path / "results" / "g").exists()
-
-
-def test_tensorboard_has_a_scalar_for_every_iteration(
-    write_grid, tmp_path, toy_dataset, fake_launch, monkeypatch
-):
-    monkeypatch.setenv("FAKE_FAIL_SEED", "none")
-    path = write_grid(
-        seeds=[0, 1], overrides=FAKE, dataset=str(toy_dataset), loggers=["tensorboard"]
-    )
-    assert fake_launch(path) == 0
-    for seed in (0, 1):
-        folder = tmp_path / "results" / "g" / f"complete_s{seed}_g0.85" / "tensorboard"
-        got = scalars(read_events(folder))
-        assert got["train_acc"] == {i: 0.5 for i in range(1, 7)}, got  # every iteration
-        assert sorted(got["val_acc"]) == [2, 4, 6] and got["val_acc"][4] == pytest.approx(0.4)
-        assert sorted(got["test/seen_acc"]) == [3, 6]  # the fake's evaluation points
 
 
 def _png(img: np.ndarray) -> bytes:

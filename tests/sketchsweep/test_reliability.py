@@ -286,7 +286,7 @@ def test_killed_worker_is_retried_and_a_diverged_trial_fails_alone(
     )
     assert f"complete_s1_g0.85 FAILED: {diverged}" in out, out
     summary = dict(ln.split(maxsplit=1) for ln in out.split("summary: ")[1].splitlines()[1:])
-    assert summary["complete_s0_g0.85"].startswith("DONE       iter      15")
+    assert summary["complete_s0_g0.85"].startswith("DONE       iter       15/15")
     assert summary["complete_s1_g0.85"].startswith("FAILED")
     assert summary["complete_s1_g0.85"].endswith(f"error: {diverged}")
 
