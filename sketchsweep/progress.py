@@ -206,7 +206,7 @@ def resume_command(grid_path: str, address: str | None, storage: str | None) -> 
 
 
 def summarise(results: Any, resume: str | None = None) -> int:
-    """Print each trial's outcome and wall time (Tune's time_total_s, over every run of it),
+    """Print each trial's outcome and wall time (Tune's time_total_s),
     and, unless all finished, ``resume`` as the last line; 0 if all finished."""
     rows = []
     # ERROR from Tune fails a trial; DONE needs all its iterations (a restored trial's last

@@ -8,7 +8,7 @@
   const status = document.getElementById("status");
   const names = Object.keys(data.trials);
   const SPLITS = ["seen", "unseen_instance", "unseen_class"];
-  const state = { trial: names[0], compare: "", split: "seen", point: -1 };
+  const state = { trial: names[0], compare: "", split: "seen", point: -1, only: "" };
 
   function el(tag, attrs, kids) {
     const e = document.createElement(tag);
@@ -28,6 +28,7 @@
     const c = p.get("compare");
     state.compare = data.trials[c] && c !== state.trial ? c : "";
     if (SPLITS.includes(p.get("split"))) state.split = p.get("split");
+    state.only = p.get("only") === "games" ? "games" : "";
     const k = parseInt(p.get("point"), 10);
     const n = data.trials[state.trial].points.length;
     state.point = Number.isNaN(k) ? n - 1 : Math.max(0, Math.min(n - 1, k));
@@ -35,6 +36,7 @@
   function writeHash() {
     const p = new URLSearchParams({ trial: state.trial, split: state.split, point: state.point });
     if (state.compare) p.set("compare", state.compare);
+    if (state.only) p.set("only", state.only);
     history.replaceState(null, "", "#" + p.toString());
   }
 
@@ -160,10 +162,13 @@
   }
 
   if (!names.length) { report(); return; }
-  const linked = new URLSearchParams(location.hash.slice(1));
+  const linked = location.hash.includes("trial=");
   readHash();
   render();
-  if (linked.get("only") === "games") document.getElementById("report").hidden = true;
-  else if (linked.has("trial")) document.getElementById("games").scrollIntoView();
-  window.addEventListener("hashchange", () => { readHash(); render(); });
+  const report_ = document.getElementById("report");
+  report_.hidden = !!state.only;
+  if (!state.only && linked) document.getElementById("games").scrollIntoView();
+  window.addEventListener("hashchange", () => {
+    readHash(); render(); report_.hidden = !!state.only;
+  });
 })();
