@@ -26,7 +26,8 @@ from typing import Any
 import pyarrow.fs as pafs
 
 from sketchsweep.grid import BUNDLED_DATASETS, Grid, GridError, diff, load, trial_name
-from sketchsweep.progress import first_line, flat_trial_name
+from sketchsweep.loggers import LoggedSink, check_loggers
+from sketchsweep.progress import flat_trial_name, resume_command, summarise
 from sketchsweep.storage import (
     ParquetSink,
     StorageWarning,
@@ -65,11 +66,15 @@ def launch(
     if dry_run:
         print_trials(grid, trials)
         return 0
-    storage = storage or grid.storage
+    storage_arg, storage = storage, storage or grid.storage
     if "://" not in storage:
         storage = os.path.abspath(os.path.expanduser(storage))
     exp_dir = join(storage, grid.name)
     check_storage(storage)
+    try:
+        check_loggers(grid.loggers, storage)
+    except UserError as e:
+        raise GridError(f"{grid.path}: {e}") from None
     check_dataset(grid)
     check_unchanged(exp_dir, grid)
     try:
@@ -89,7 +94,7 @@ def launch(
         senders, sender_of = pretrain(trials)
         record_grid(exp_dir, grid, grid_path)
         results = run_tuner(grid, trials, storage, exp_dir, senders, sender_of, _run_trial)
-        return summarise(results)
+        return summarise(results, resume_command(grid_path, address, storage_arg))
     finally:
         ray.shutdown()
         for k, v in saved_env.items():
@@ -262,15 +267,22 @@ def pretrain(trials: list) -> tuple[dict[str, bytes], dict[str, str]]:
 
 
 class TuneSink(ParquetSink):
-    """ParquetSink whose checkpoints go to Tune (state.pt in a checkpoint directory)."""
+    """ParquetSink whose checkpoints go to Tune (state.pt in a checkpoint directory); each
+    report carries ``start_iteration``, where this run of the trial began (for its speed)."""
 
     reported: dict[str, Any] = {}
+    start_iteration = 0
+
+    def start(self, iteration: int, config: dict[str, Any]) -> None:
+        self.start_iteration = iteration
+        super().start(iteration, config)
 
     def checkpoint(self, state: bytes, iteration: int, last: dict[str, Any]) -> None:
         from ray import tune
 
         metrics = {k: v for k, v in last.items() if isinstance(v, (int, float, str, bool))}
         metrics["iteration"] = iteration
+        metrics["start_iteration"] = self.start_iteration
         self.reported = metrics
         meta = {"iteration": iteration, "sha256": hashlib.sha256(state).hexdigest()}
         with tempfile.TemporaryDirectory(prefix="sks-ckpt-") as d:
@@ -282,7 +294,12 @@ class TuneSink(ParquetSink):
 
 
 def train_trial(
-    config: dict, exp_dir: str, senders: dict, sender_of: dict, run_trial: Callable | None = None
+    config: dict,
+    exp_dir: str,
+    senders: dict,
+    sender_of: dict,
+    run_trial: Callable | None = None,
+    loggers: tuple[str, ...] = (),
 ) -> None:
     """The Tune function trainable: one trial, resumed from Tune's checkpoint if any."""
     import torch
@@ -300,7 +317,11 @@ def train_trial(
     if ckpt is not None:
         state = tune_state(ckpt.filesystem, ckpt.path, first_unreadable(exp_dir, name))
     sink = TuneSink(exp_dir, name)
-    summary = run_trial(cfg, sink, state=state, sender_init=senders[sender_of[name]])
+    logged = LoggedSink(sink, loggers, join(exp_dir, name))
+    try:
+        summary = run_trial(cfg, logged, state=state, sender_init=senders[sender_of[name]])
+    finally:
+        logged.close()
     final = {k: v for k, v in (summary or {}).items() if isinstance(v, (int, float, str, bool))}
     tune.report({**sink.reported, **final})
 
@@ -375,7 +396,12 @@ def run_tuner(
 
     with _quiet_tune():
         fn = tune.with_parameters(
-            train_trial, exp_dir=exp_dir, senders=senders, sender_of=sender_of, run_trial=run_trial
+            train_trial,
+            exp_dir=exp_dir,
+            senders=senders,
+            sender_of=sender_of,
+            run_trial=run_trial,
+            loggers=grid.loggers,
         )
         trainable = tune.with_resources(fn, dict(grid.resources))
         if tune.Tuner.can_restore(exp_dir):
@@ -404,37 +430,3 @@ def run_tuner(
             )
         print(f"running {len(trials)} trials of {grid.name} into {exp_dir}", flush=True)
         return tuner.fit()
-
-
-def summarise(results: Any) -> int:
-    """Print each trial's outcome; 0 if all finished."""
-    rows = []
-    # ERROR from Tune fails a trial; DONE needs all its iterations (a restored trial's last
-    # result may lack done=True, and after a Ctrl-C Tune may call a stopped trial TERMINATED).
-    trials = getattr(getattr(results, "_experiment_analysis", None), "trials", None)
-    statuses = [t.status for t in trials] if trials is not None else [None] * len(results)
-    for i, (r, tune_status) in enumerate(zip(results, statuses)):
-        # A trial stopped (Ctrl-C) before it started has no result, so r.config is None:
-        # its config is still on Tune's trial.
-        config = r.config or (trials[i].config if trials is not None else None) or {}
-        name = flat_trial_name(config["trial"]) if "trial" in config else f"trial {i}"
-        m = r.metrics or {}
-        total = config.get("trial", {}).get("iterations")
-        finished = m.get("done") or (total is not None and m.get("iteration") == total)
-        if r.error is not None or tune_status == "ERROR":
-            status = "FAILED"
-        elif finished and tune_status in ("TERMINATED", None):
-            status = "DONE"
-        else:
-            status = "UNFINISHED"
-        rows.append((name, status, m, r.error))
-    ok = sum(s == "DONE" for _, s, _, _ in rows)
-    print(f"summary: {ok}/{len(rows)} trials finished", flush=True)
-    for name, status, m, err in sorted(rows):
-        val = m.get("val_acc")
-        val_s = f"{val:.3f}" if isinstance(val, (int, float)) else "-"
-        line = f"  {name:<28} {status:<10} iter {m.get('iteration', '-')!s:>7} val_acc {val_s}"
-        if err is not None:
-            line += f"  error: {first_line(err)}"
-        print(line, flush=True)
-    return 0 if ok == len(rows) else 1

@@ -69,6 +69,10 @@ class Dataset:
     resolution: int
     fingerprint: str  # hash of the chosen files, their sizes and the split fields
 
+    def classes_of(self, split: str) -> list[str]:
+        """Class names that the labels of ``split`` index into."""
+        return self.unseen_classes if split == "unseen_class" else self.train_classes
+
     def split(self, name: str) -> Split:
         """The split called ``name`` (one of SPLITS)."""
         if name not in SPLITS:

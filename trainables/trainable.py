@@ -19,6 +19,7 @@ from trainables.agents import build_agents, features, to_tensor_images
 from trainables.columns import METRIC_COLUMNS
 from trainables.config import TrialConfig
 from trainables.game import Batch, Play, Rollout, rollout
+from trainables.record import record_games
 from trainables.surrogate import (
     WaitRule,
     reinforce_cumulative,
@@ -35,6 +36,7 @@ class Sink(Protocol):
     def metrics(self, rows: list[dict]) -> None: ...
     def evals(self, rows: list[dict]) -> None: ...
     def canvases(self, iteration: int, arrays: dict[str, np.ndarray]) -> None: ...
+    def games(self, iteration: int, rows: list[dict]) -> None: ...
     def checkpoint(self, state: bytes, iteration: int, last: dict) -> None: ...
 
 
@@ -446,4 +448,5 @@ def _evaluate(trial: Trial, games, sink: Sink, ident: dict) -> dict[str, float]:
     import json
 
     sink.canvases(i, {**arrays, "meta": np.asarray(json.dumps(meta))})
+    sink.games(i, record_games(trial, games, {**ident, "iteration": i}))
     return {f"test_{r['split']}_acc": r["acc"] for r in rows}
