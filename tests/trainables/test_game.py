@@ -215,3 +215,15 @@ def test_tiny_trial_learns_above_chance():
     assert last["acc"] > 0.5, (first, last)
     assert last["acc"] > first["acc"] + 0.1
     assert sink.rows[-1]["val_acc"] > 0.5
+
+
+def test_test_games_follow_num_choices(toy_dataset):
+    """--set num_choices=4 trains with 4 images and tests with 4 (it used to test with 3)."""
+    cfg = _cfg(toy_dataset, setting="complete", num_choices=4, iterations=1, train_classes=4,
+               unseen_classes=4, test_every=1, flush_every=1, val_every=1)
+    sink = MemorySink()
+    run_trial(cfg, sink)
+    rows = sink.game_rows[0]
+    assert rows and all(len(r["context_classes"]) == 4 for r in rows)
+    assert all(len(set(r["context_classes"])) == 4 for r in rows)  # four distinct classes
+    assert all(len(p) == 5 for r in rows for p in r["probs"])  # pi_R over 4 images + wait
