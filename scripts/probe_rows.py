@@ -95,7 +95,9 @@ def summary(out: Path) -> pd.DataFrame:
             "ref_k1": at("val_ref_acc_1", last, val), "ref_k7": at("val_ref_acc_7", last, val),
             "wait0": at("val_wait_first", last, val),
             "seen_test": float(seen["acc"].iloc[0]) if len(seen) else float("nan"),
-            "collapsed": bool(m[m["iteration"].between(26, 30)]["train_steps"].mean() >= 6),
+            # into waiting: 6+ mean steps by iteration 30, or (one-step) no game chosen at the end
+            "collapsed": bool(m[m["iteration"].between(26, 30)]["train_steps"].mean() >= 6
+                              or at("val_acc", last, val) < 0.05),
         })
     return pd.DataFrame(rows)
 
