@@ -1,8 +1,9 @@
 """Run a grid's trials on Ray Tune, on this machine or a cluster, and resume it when relaunched.
 
-Everything that can be checked is checked before a trial starts: the grid (grid.py), storage
-writable, dataset present and large enough for the splits, grid unchanged since the first
-launch, each trial's resources on some node. Senders are pretrained once per distinct sender
+Everything that can be checked is checked before a trial starts, and by a dry run
+(checks.py): the grid (grid.py), storage reachable and writable, dataset present and large
+enough for the splits, grid unchanged since the first launch, each trial's resources on some
+node. A local instance listens on loopback only. Senders are pretrained once per distinct sender
 in the driver and handed to trials as bytes. Each trial writes its results through a
 ParquetSink and reports to Tune only at checkpoints. Relaunching restores the Tune experiment:
 finished trials are not rerun, unfinished and failed ones continue from their last checkpoint
@@ -25,7 +26,16 @@ from typing import Any
 
 import pyarrow.fs as pafs
 
-from sketchsweep.grid import BUNDLED_DATASETS, Grid, GridError, diff, load, trial_name
+from sketchsweep.checks import (  # noqa: F401 (check_storage: also sketchsweep.cli's)
+    check_data,
+    check_dataset,
+    check_resources,
+    check_storage,
+    check_unchanged,
+    cluster_resources,
+    local_resources,
+)
+from sketchsweep.grid import Grid, GridError, load, trial_name
 from sketchsweep.progress import first_line, flat_trial_name
 from sketchsweep.storage import (
     ParquetSink,
@@ -44,6 +54,8 @@ TUNE_ENV = {
     # Tune snapshots its state at every num_to_keep checkpoints of a trial, by design here.
     "TUNE_WARN_EXCESSIVE_EXPERIMENT_CHECKPOINT_SYNC_THRESHOLD_S": "0",
 }
+LOOPBACK = "127.0.0.1"
+LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
 STATE_FILE = "state.pt"
 STATE_META = "state.json"  # {"iteration": i, "sha256": ...} of STATE_FILE, to detect damage
 _ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -62,9 +74,6 @@ def launch(
     ``_run_trial`` replaces trainables.trainable.run_trial (tests)."""
     grid = load(grid_path)
     trials = grid.trials()
-    if dry_run:
-        print_trials(grid, trials)
-        return 0
     storage = storage or grid.storage
     if "://" not in storage:
         storage = os.path.abspath(os.path.expanduser(storage))
@@ -76,15 +85,30 @@ def launch(
         check_data(trials)
     except UserError as e:
         raise GridError(f"{grid.path}: {e}") from None
+    if dry_run:
+        if address is None:
+            check_resources(grid.resources, [local_resources()])
+        else:  # the cluster's nodes: join it, look, leave
+            import ray
+
+            try:
+                init_ray(address, None)
+                check_resources(grid.resources, cluster_resources())
+            finally:
+                ray.shutdown()
+        print_trials(grid, trials)
+        return 0
 
     import ray
 
     tmp = tempfile.mkdtemp(prefix="sks-ray-")
-    saved_env = {k: os.environ.get(k) for k in [*TUNE_ENV, "RAY_TMPDIR", "PYTHONPATH"]}
+    saved_env = {
+        k: os.environ.get(k) for k in [*TUNE_ENV, *LOOPBACK_ENV, "RAY_TMPDIR", "PYTHONPATH"]
+    }
     try:
         os.environ.update(TUNE_ENV, RAY_TMPDIR=tmp)
         init_ray(address, tmp)
-        check_resources(grid.resources)
+        check_resources(grid.resources, cluster_resources())
         warn_local_storage(storage)
         senders, sender_of = pretrain(trials)
         record_grid(exp_dir, grid, grid_path)
@@ -114,56 +138,6 @@ def print_trials(grid: Grid, trials: list) -> None:
         )
 
 
-def check_storage(storage: str) -> None:
-    """Write and delete a probe file under ``storage``; a one-line UserError if that fails."""
-    try:
-        fs, root = resolve(storage)
-        probe = join(root, f".sketchsweep-probe-{os.getpid()}")
-        write_atomic(fs, probe, b"ok")
-        fs.delete_file(probe)
-    except Exception as e:
-        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise UserError(f"storage {storage} is not writable: {msg}") from None
-
-
-def check_dataset(grid: Grid) -> None:
-    path = grid.dataset_path
-    if path in BUNDLED_DATASETS or "://" in path:
-        return
-    if not os.path.isdir(path):
-        raise GridError(
-            f"{grid.path}: dataset {grid.dataset!r} does not exist ({path}): "
-            "use emoji40 or a dataset folder"
-        )
-
-
-def check_data(trials: list) -> None:
-    """Load the dataset as the trials will (they share one data config) and plan its test
-    games: a folder with too few classes or images is a UserError before Ray starts."""
-    from trainables.data import SPLITS, load_dataset, test_games
-
-    cfg = trials[0]
-    ds = load_dataset(cfg.data, size=cfg.agent.canvas_size)
-    for split in SPLITS:
-        test_games(ds, split)
-
-
-def check_unchanged(exp_dir: str, grid: Grid) -> None:
-    """Refuse to run a grid that differs from the one this experiment was started with."""
-    fs, root = resolve(exp_dir)
-    try:
-        with fs.open_input_stream(join(root, "grid.json")) as f:
-            old = json.loads(f.read())
-    except FileNotFoundError:
-        return
-    changes = diff(old, grid.normalised())
-    if changes:
-        raise GridError(
-            f"{grid.path}: the experiment {exp_dir} was started with a different "
-            f"grid ({'; '.join(changes)}): restore its grid.yaml or use a new name"
-        )
-
-
 def record_grid(exp_dir: str, grid: Grid, grid_path: str) -> None:
     """grid.yaml (as given) and grid.json (normalised), at the first launch only."""
     fs, root = resolve(exp_dir)
@@ -175,58 +149,54 @@ def record_grid(exp_dir: str, grid: Grid, grid_path: str) -> None:
     write_atomic(fs, join(root, "grid.json"), data)
 
 
-def init_ray(address: str | None, tmp: str) -> None:
-    import logging
-
+def init_ray(address: str | None, tmp: str | None) -> None:
+    """Start a local Ray instance bound to loopback (``address`` None) or join a cluster."""
     import ray
 
-    quiet = {"logging_level": logging.WARNING, "include_dashboard": False}
     if address is None:
         paths = [_ROOT, *filter(None, [os.environ.get("PYTHONPATH")])]
         os.environ["PYTHONPATH"] = os.pathsep.join(paths)  # workers import this project
-        ray.init(num_cpus=os.cpu_count(), _temp_dir=tmp, log_to_driver=False, **quiet)
-    else:
-        try:
+        with loopback_only():
             ray.init(
-                address=address,
-                log_to_driver=address.startswith("ray://"),
+                num_cpus=os.cpu_count(),
+                _temp_dir=tmp,
+                _node_ip_address=LOOPBACK,
+                log_to_driver=False,
                 logging_level=logging.WARNING,
+                include_dashboard=False,
             )
-        except ConnectionError as e:
-            hint = ""
-            if not os.environ.get("RAY_AUTH_MODE"):
-                hint = " (a cluster with token authentication needs RAY_AUTH_MODE=token here)"
-            raise UserError(f"cannot connect to the Ray cluster at {address}: {e}{hint}") from None
-
-
-def check_resources(need: dict[str, float]) -> None:
-    """UserError unless some node (alive, or one the autoscaler may start) fits one trial."""
-    import ray
-
-    nodes = [n["Resources"] for n in ray.nodes() if n.get("Alive")]
-    try:
-        cfg = ray._private.state.state.get_cluster_config()
-        groups = [dict(g.resources) for g in cfg.node_group_configs if g.max_count] if cfg else []
-    except Exception:  # no autoscaler state on a local instance
-        groups = []
-    candidates = nodes + groups
-
-    def fits(r: dict) -> bool:
-        return r.get("CPU", 0) >= need["cpu"] and r.get("GPU", 0) >= need["gpu"]
-
-    if any(fits(r) for r in candidates):
         return
-    for key, unit in (("gpu", "GPU"), ("cpu", "CPU")):
-        best = max((r.get(unit, 0) for r in candidates), default=0)
-        if need[key] > best:
-            raise UserError(
-                f"no node has {need[key]:g} {unit}s; the cluster's largest node has "
-                f"{best:g}: lower resources.{key} in the grid"
-            )
-    raise UserError(
-        f"no node has both {need['cpu']:g} CPUs and {need['gpu']:g} GPUs: "
-        "lower the grid's resources"
-    )
+    try:
+        ray.init(
+            address=address,
+            log_to_driver=address.startswith("ray://"),
+            logging_level=logging.WARNING,
+        )
+    except ConnectionError as e:
+        hint = ""
+        if not os.environ.get("RAY_AUTH_MODE"):
+            hint = " (a cluster with token authentication needs RAY_AUTH_MODE=token here)"
+        raise UserError(f"cannot connect to the Ray cluster at {address}: {e}{hint}") from None
+
+
+@contextlib.contextmanager
+def loopback_only():
+    """Ray's node address is this machine's loopback while inside, so that a local instance's
+    servers (GCS, raylet, workers) listen on 127.0.0.1 only.
+
+    ray.init replaces a loopback ``_node_ip_address`` by the address other machines reach
+    unless Ray runs as on macOS and Windows, where local clusters stay on loopback:
+    RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0 (read when ray is imported; set here for Ray's
+    processes, and in this process's Ray constants, which read it once)."""
+    from ray._private import ray_constants
+
+    os.environ.update(LOOPBACK_ENV)
+    before = ray_constants.ENABLE_RAY_CLUSTER
+    ray_constants.ENABLE_RAY_CLUSTER = False
+    try:
+        yield
+    finally:
+        ray_constants.ENABLE_RAY_CLUSTER = before
 
 
 def warn_local_storage(storage: str) -> None:

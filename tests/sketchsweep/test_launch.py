@@ -107,12 +107,38 @@ def check_rows(exp: Path, trials: int, iterations: int) -> None:
 
 def test_dry_run_lists_trials_and_writes_nothing(write_grid, tmp_path, capsys):
     path = write_grid(
-        settings=["complete", "one-step"], seeds=[0, 1], resources={"cpu": 2, "gpu": 0.5}
+        settings=["complete", "one-step"], seeds=[0, 1], resources={"cpu": 2, "gpu": 0}
     )
     assert main(["launch", str(path), "--dry-run"]) == 0
     out = capsys.readouterr().out
-    assert "g: 4 trials, preset quick, dataset emoji40, each 2 cpu + 0.5 gpu" in out
+    assert "g: 4 trials, preset quick, dataset emoji40, each 2 cpu + 0 gpu" in out
     assert re.search(r"one-step_s1_g0\.85\s+one-step\s+1\s+0\.85\s+6", out)
+    assert not (tmp_path / "results").exists()
+
+
+def test_dry_run_refuses_what_a_launch_refuses(write_grid, tmp_path, capsys):
+    """A missing dataset, resources no node has, unwritable storage: exit 2 without Ray."""
+    cpus = os.cpu_count()
+    gpus = launch_mod.local_resources()["GPU"]
+    cases = [
+        (dict(dataset=str(tmp_path / "nodata")), f"dataset '{tmp_path}/nodata' does not exist"),
+        (
+            dict(resources={"cpu": 1, "gpu": gpus + 1}),
+            f"no node has {gpus + 1:g} GPUs; the cluster's largest node has {gpus:g}: "
+            "lower resources.gpu in the grid",
+        ),
+        (
+            dict(resources={"cpu": cpus + 1, "gpu": 0}),
+            f"no node has {cpus + 1} CPUs; the cluster's largest node has {cpus}",
+        ),
+        (dict(storage=str(tmp_path / "file" / "r")), f"storage {tmp_path}/file/r is not writable"),
+    ]
+    (tmp_path / "file").write_text("")
+    for keys, message in cases:
+        assert main(["launch", str(write_grid(**keys)), "--dry-run"]) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1, err
+        assert not ray.is_initialized()
     assert not (tmp_path / "results").exists()
 
 
