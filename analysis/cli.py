@@ -12,9 +12,15 @@ from trainables.errors import UserError
 
 def _configure(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument(
-        "experiment", metavar="EXPERIMENT_DIR", help="a sweep's or a trial's results folder"
+        "experiment",
+        metavar="EXPERIMENT_DIR",
+        help="a sweep's or a trial's results folder, or its URI (s3://bucket/prefix/NAME)",
     )
-    p.add_argument("--out", default=None, help="output folder (default EXPERIMENT_DIR/analysis)")
+    p.add_argument(
+        "--out",
+        default=None,
+        help="local output folder (default EXPERIMENT_DIR/analysis; ./NAME-analysis for a URI)",
+    )
     p.add_argument(
         "--setting",
         default=None,

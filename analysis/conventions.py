@@ -176,9 +176,7 @@ class Sketches:
 
 def sketch_trials(results: Results) -> list[str]:
     """Trials with metrics or a sketches folder."""
-    folder = results.path / "sketches"
-    named = {p.name for p in folder.iterdir() if p.is_dir()} if folder.is_dir() else set()
-    return sorted(set(results.trials) | named)
+    return sorted(set(results.trials) | set(results.sketch_trials()))
 
 
 def sketch_features(

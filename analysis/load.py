@@ -1,12 +1,14 @@
 """Read an experiment folder (docs/layout.md) into DataFrames, tolerating a sweep that is still writing.
 
-A part file that cannot be read (truncated, being written) is skipped with a warning naming it; one
+The folder is a local path or a URI (``s3://bucket/prefix/NAME``, ``gs://...``): every file is
+read through sketchsweep.storage's pyarrow filesystem, the launcher's own reader. A part file that cannot be read (truncated, being written) is skipped with a warning naming it; one
 that vanishes between listing and reading is skipped silently. Nothing is deduplicated:
 ``check_rows`` reports duplicate and missing iterations so that a writer's bug stays visible.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import re
 import warnings
@@ -16,8 +18,9 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-import pyarrow.parquet as pq
+import pyarrow.fs as pafs
 
+from sketchsweep.storage import join, list_dirs, list_files, read_bytes, read_parts, resolve
 from trainables.errors import UserError
 
 KEYS = {"trial": "str", "setting": "str", "seed": "int64", "gamma": "float64", "iteration": "int64"}
@@ -40,10 +43,28 @@ class Results:
     """One experiment folder: ``metrics`` (a row per trial and iteration), ``evals`` (a row per
     trial, evaluation point and split), ``configs`` (trial -> flat config) and its sketches."""
 
-    path: Path
+    path: str
+    """The folder as given: a local path or a URI."""
     metrics: pd.DataFrame
     evals: pd.DataFrame
     configs: dict[str, dict[str, Any]] = field(default_factory=dict)
+    fs: pafs.FileSystem = field(default_factory=pafs.LocalFileSystem, repr=False)
+    """The filesystem of ``root``."""
+    root: str = ""
+    """``path`` on ``fs`` (an absolute local path, or ``bucket/prefix/NAME``)."""
+
+    @property
+    def name(self) -> str:
+        """The experiment's name: the folder's last component."""
+        return self.path.rstrip("/").rsplit("/", 1)[-1]
+
+    @property
+    def is_local(self) -> bool:
+        return "://" not in self.path
+
+    def sketch_trials(self) -> list[str]:
+        """Trials with a sketches folder."""
+        return list_dirs(self.fs, join(self.root, "sketches"))
 
     @property
     def trials(self) -> list[str]:
@@ -66,20 +87,18 @@ class Results:
 
     def sketch_points(self, trial: str) -> list[int]:
         """Iterations at which ``trial`` saved its final canvases, ascending."""
-        folder = self.path / "sketches" / trial
-        if not folder.is_dir():
-            return []
-        points = [int(m.group(1)) for p in folder.iterdir() if (m := _SKETCH.match(p.name))]
-        return sorted(points)
+        names = list_files(self.fs, join(self.root, "sketches", trial))
+        return sorted(int(m.group(1)) for n in names if (m := _SKETCH.match(n)))
 
     def canvases(self, trial: str, iteration: int) -> dict[str, Any]:
         """The npz of ``trial`` at ``iteration`` as a dict of arrays, ``meta`` parsed from JSON.
 
         canvases uint8 [N, H, W], labels int64 [N], sender int64 [N], steps int64 [N],
         correct bool [N], class_names str [C], meta dict."""
-        file = self.path / "sketches" / trial / f"iter_{iteration}.npz"
+        file = join(self.root, "sketches", trial, f"iter_{iteration}.npz")
         try:
-            with np.load(file, allow_pickle=False) as z:
+            data = read_bytes(self.fs, file)
+            with np.load(io.BytesIO(data), allow_pickle=False) as z:
                 out: dict[str, Any] = {k: z[k] for k in z.files}
         except FileNotFoundError:
             raise NoData(f"no sketches of {trial} at iteration {iteration} ({file})") from None
@@ -92,25 +111,14 @@ class Results:
         return out
 
 
-def _read_parts(folder: Path, columns: dict[str, str]) -> pd.DataFrame:
-    frames = []
-    for file in sorted(folder.glob("*.parquet")) if folder.is_dir() else []:
-        try:
-            frames.append(pq.read_table(file).to_pandas())
-        except FileNotFoundError:
-            continue  # removed (renamed) by a writer since we listed the folder
-        except Exception as e:
-            warnings.warn(f"skipping unreadable part {file}: {e}", stacklevel=3)
-    frames = [f for f in frames if len(f)]
-    if not frames:
+def _frame(table: Any, columns: dict[str, str]) -> pd.DataFrame:
+    """A parts table (sketchsweep.storage.read_parts) as a DataFrame of the layout's dtypes,
+    sorted by trial and iteration."""
+    if table.num_rows == 0:
         return empty(columns)
-    df = pd.concat(frames, ignore_index=True)
-    for col, dtype in columns.items():
-        if col not in df:
-            df[col] = np.nan if dtype == "float64" else pd.Series(dtype=dtype)
+    df = table.to_pandas()
     df = df.astype({c: d for c, d in columns.items() if c in df})
-    df = df.sort_values(["trial", "iteration"], kind="stable", ignore_index=True)
-    return df
+    return df.sort_values(["trial", "iteration"], kind="stable", ignore_index=True)
 
 
 def empty(columns: dict[str, str]) -> pd.DataFrame:
@@ -118,36 +126,53 @@ def empty(columns: dict[str, str]) -> pd.DataFrame:
     return pd.DataFrame({c: pd.Series(dtype=d) for c, d in columns.items()})
 
 
-def _read_configs(folder: Path) -> dict[str, dict[str, Any]]:
+def _read_configs(fs: pafs.FileSystem, folder: str) -> dict[str, dict[str, Any]]:
     out = {}
-    for file in sorted(folder.glob("*.json")) if folder.is_dir() else []:
+    for name in list_files(fs, folder):
+        if not name.endswith(".json"):
+            continue
         try:
-            out[file.stem] = json.loads(file.read_text())
+            out[name[: -len(".json")]] = json.loads(read_bytes(fs, join(folder, name)))
         except FileNotFoundError:
             continue
         except Exception as e:
-            warnings.warn(f"skipping unreadable config {file}: {e}", stacklevel=3)
+            warnings.warn(f"skipping unreadable config {join(folder, name)}: {e}", stacklevel=3)
     return out
+
+
+def exists(path: str | Path) -> bool:
+    """Whether ``path`` (a local folder or a URI) is a folder (on object storage: a prefix
+    holding objects). A storage that cannot be reached is a UserError."""
+    from sketchsweep.checks import storage_error
+
+    try:
+        fs, root = resolve(str(path))
+        return fs.get_file_info(root).type == pafs.FileType.Directory
+    except Exception as e:
+        raise UserError(storage_error(str(path), e, write=False)) from None
 
 
 def load(path: str | Path) -> Results:
     """Read ``path``'s metrics, evals and configs. No metrics yet gives an empty ``metrics``."""
-    path = Path(path)
-    if not path.is_dir():
+    path = str(path)
+    if not exists(path):
         raise UserError(
             f"experiment folder {path} does not exist: pass a sweep's or trial's --out folder"
         )
-    metrics = _read_parts(path / "metrics", METRICS_COLUMNS)
-    evals = _read_parts(path / "evals", EVALS_COLUMNS)
+    fs, root = resolve(path)
+    metrics = _frame(read_parts(path, "metrics"), METRICS_COLUMNS)
+    evals = _frame(read_parts(path, "evals"), EVALS_COLUMNS)
+    name = path.rstrip("/").rsplit("/", 1)[-1]
     bad = check_rows(metrics)
     bad = bad[(bad["duplicates"].map(len) > 0) | (bad["missing"].map(len) > 0)]
     for r in bad.itertuples():
         warnings.warn(
-            f"{path.name}: trial {r.trial} has {len(r.duplicates)} duplicated and "
+            f"{name}: trial {r.trial} has {len(r.duplicates)} duplicated and "
             f"{len(r.missing)} missing iterations (first missing: {r.missing[:3]})",
             stacklevel=2,
         )
-    return Results(path=path, metrics=metrics, evals=evals, configs=_read_configs(path / "configs"))
+    configs = _read_configs(fs, join(root, "configs"))
+    return Results(path=path, metrics=metrics, evals=evals, configs=configs, fs=fs, root=root)
 
 
 def check_rows(metrics: pd.DataFrame) -> pd.DataFrame:

@@ -18,7 +18,7 @@ import pandas as pd
 
 from analysis import conventions, curves, tables
 from analysis.aggregate import label, setting_rank
-from analysis.load import Results, load
+from analysis.load import Results, exists, load
 from trainables.errors import UserError
 
 FIXED_OUTPUTS = [
@@ -56,6 +56,13 @@ def slug(setting: str, gamma: float) -> str:
     if name != setting:
         name = f"{setting}_g{gamma:g}"
     return re.sub(r"[^A-Za-z0-9._-]+", "_", name)
+
+
+def default_out(exp_dir: str) -> Path:
+    """``<exp_dir>/analysis`` for a local folder; ``./<NAME>-analysis`` here for a URI."""
+    if "://" in exp_dir:
+        return Path(exp_dir.rstrip("/").rsplit("/", 1)[-1] + "-analysis")
+    return Path(exp_dir) / "analysis"
 
 
 def _clear(out: Path) -> None:
@@ -133,12 +140,13 @@ def write_report(
     vectors_fn: conventions.VectorsFn | None = None,
     images_fn: conventions.ImagesFn | None = None,
 ) -> Path:
-    """Write every output of ``exp_dir`` into ``out`` (default ``<exp_dir>/analysis``) and
-    return the path of its report.md. ``at``: the iteration of Table 1 and the conventions
+    """Write every output of ``exp_dir`` (a folder or a URI) into ``out`` (default
+    ``default_out(exp_dir)``) and return the path of its report.md. ``at``: the iteration of
+    Table 1 and the conventions
     (default each trial's last evaluation); ``setting``: the k-step plot's setting."""
-    exp_dir = Path(exp_dir)
+    exp_dir = str(exp_dir)
     log = _Log()
-    if not exp_dir.is_dir():
+    if not exists(exp_dir):
         raise UserError(
             f"experiment folder {exp_dir} does not exist: pass a sweep's or trial's folder"
         )
@@ -154,7 +162,7 @@ def write_report(
             f"setting {setting!r} is not in {exp_dir}: use one of {', '.join(settings)}"
         )
     kstep_setting = setting or ("complete" if "complete" in settings else settings[0])
-    out = Path(out) if out is not None else exp_dir / "analysis"
+    out = Path(out) if out is not None else default_out(exp_dir)
     out.mkdir(parents=True, exist_ok=True)
     _clear(out)
 

@@ -297,22 +297,53 @@ def first_unreadable(exp_dir: str, trial: str) -> int | None:
 
 
 def read_parts(exp_dir: str, kind: str = "metrics", trial: str | None = None) -> pa.Table:
-    """All readable ``kind`` ('metrics' or 'evals') parts under ``exp_dir`` as one table;
-    unreadable parts are skipped with a warning."""
+    """All readable ``kind`` ('metrics' or 'evals') parts under ``exp_dir`` (a folder or a URI)
+    as one table of the layout's schema; unreadable parts are skipped with a warning, parts
+    that vanish between listing and reading silently, and columns a part lacks are null.
+
+    Every finished ``*.parquet`` is read (temporaries start with a dot); with ``trial``, only
+    that trial's (``<trial>__...``)."""
     schema = METRICS_SCHEMA if kind == "metrics" else EVALS_SCHEMA
     fs, root = resolve(exp_dir)
     tables = []
     for name in _list(fs, join(root, kind)):
-        m = (_PART if kind == "metrics" else _EVAL).match(name)
-        if not m or (trial is not None and m["trial"] != trial):
+        if name.startswith(".") or not name.endswith(".parquet"):
+            continue
+        if trial is not None and name.split("__")[0] != trial:
             continue
         table = _read_table(fs, join(root, kind, name))
         if table is not None:
-            tables.append(table.select(schema.names).cast(schema))
+            tables.append(_conform(table, schema))
     return pa.concat_tables(tables) if tables else schema.empty_table()
+
+
+def _conform(table: pa.Table, schema: pa.Schema) -> pa.Table:
+    """``table`` with exactly ``schema``'s columns: missing ones null, extra ones dropped."""
+    cols = [
+        table[f.name].cast(f.type) if f.name in table.column_names else pa.nulls(len(table), f.type)
+        for f in schema
+    ]
+    return pa.Table.from_arrays(cols, schema=schema)
 
 
 def part_names(exp_dir: str, kind: str = "metrics") -> list[str]:
     """Base names of the finished part files of ``kind`` under ``exp_dir``."""
     fs, root = resolve(exp_dir)
     return [n for n in _list(fs, join(root, kind)) if not n.startswith(".")]
+
+
+def list_dirs(fs: pafs.FileSystem, folder: str) -> list[str]:
+    """Base names of the sub-folders of ``folder`` ([] if it does not exist)."""
+    infos = fs.get_file_info(pafs.FileSelector(folder, allow_not_found=True))
+    return sorted(i.base_name for i in infos if i.type == pafs.FileType.Directory)
+
+
+def list_files(fs: pafs.FileSystem, folder: str) -> list[str]:
+    """Base names of the finished files in ``folder`` ([] if it does not exist)."""
+    return [n for n in _list(fs, folder) if not n.startswith(".")]
+
+
+def read_bytes(fs: pafs.FileSystem, path: str) -> bytes:
+    """The whole file at ``path`` (FileNotFoundError if there is none)."""
+    with fs.open_input_stream(path) as f:
+        return f.read()

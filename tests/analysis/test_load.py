@@ -81,18 +81,19 @@ def test_sketches(experiment):
 
 
 def test_a_part_that_vanishes_while_reading_is_skipped_silently(experiment, monkeypatch):
-    import pyarrow.parquet as pq
+    from sketchsweep import storage
 
-    read = pq.read_table
-    gone = "max-step_s2_g0.85__0000001-0000010.parquet"
+    listed = storage._list
+    gone = experiment / "metrics" / "max-step_s2_g0.85__0000001-0000010.parquet"
 
-    def flaky(path, *a, **k):
-        if str(path).endswith(gone):
-            raise FileNotFoundError(path)  # renamed by a writer after the listing
-        return read(path, *a, **k)
+    def then_renamed(fs, folder):
+        names = listed(fs, folder)
+        gone.unlink(missing_ok=True)  # renamed by a writer after the listing
+        return names
 
-    monkeypatch.setattr(pq, "read_table", flaky)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the gap it leaves is warned about; the file is not
+    monkeypatch.setattr(storage, "_list", then_renamed)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         r = load(experiment)
     assert len(r.metrics) == 9 * 40 - 10
+    assert not [w for w in caught if gone.name in str(w.message)]  # the gap is warned, not it
