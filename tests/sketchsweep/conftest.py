@@ -1,13 +1,16 @@
-"""Fixtures of the launcher tests: a toy class-folder dataset, tiny configs, grid files."""
+"""Fixtures of the launcher tests: a toy class-folder dataset, tiny configs, grid files, and
+an S3 server (moto) on loopback."""
 
 from __future__ import annotations
 
+import uuid
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 import yaml
+from s3_server import MotoServer
 from sketchsweep_fakes import TINY
 
 
@@ -57,3 +60,32 @@ def write_grid(tmp_path):
         return path
 
     return write
+
+
+@pytest.fixture(scope="session")
+def moto_server(tmp_path_factory):
+    """moto's standalone S3 server on 127.0.0.1 at a free port for this test session: its
+    endpoint URL. Only the process started here is stopped."""
+    server = MotoServer(tmp_path_factory.mktemp("moto") / "moto.log")
+    try:
+        yield server.start()
+    finally:
+        server.stop()
+
+
+@pytest.fixture
+def s3(moto_server, monkeypatch) -> str:
+    """A fresh bucket on the moto server, with AWS_ENDPOINT_URL and credentials set for this
+    test: its ``s3://bucket`` URI."""
+    import boto3
+
+    for var in ("AWS_PROFILE", "AWS_SESSION_TOKEN", "AWS_ENDPOINT_URL_S3", "AWS_CONFIG_FILE"):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("AWS_ENDPOINT_URL", moto_server)
+    monkeypatch.setenv("AWS_ACCESS_KEY_ID", "testing")
+    monkeypatch.setenv("AWS_SECRET_ACCESS_KEY", "testing")
+    monkeypatch.setenv("AWS_DEFAULT_REGION", "us-east-1")
+    monkeypatch.setenv("AWS_EC2_METADATA_DISABLED", "true")
+    bucket = f"sks-{uuid.uuid4().hex[:10]}"
+    boto3.client("s3", endpoint_url=moto_server).create_bucket(Bucket=bucket)
+    return f"s3://{bucket}"

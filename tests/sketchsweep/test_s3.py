@@ -1,0 +1,159 @@
+"""Object storage on a real S3 server (moto, on loopback): a sweep writes to s3://, analysis
+reads it back as it reads a local copy, and bad storage is refused before any trial starts."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import boto3
+import pandas as pd
+import pyarrow.fs as pafs
+import pytest
+import ray
+from s3_server import free_port, moto_auth
+
+from sketchsweep.cli import main
+from sketchsweep.storage import part_names, read_parts
+
+OUTPUTS = ("table1.csv", "table1.md", "symbolicity.csv", "semanticity.csv")
+
+
+@pytest.fixture(autouse=True)
+def _no_ray_left():
+    yield
+    assert not ray.is_initialized()
+
+
+def frame(exp: str, kind: str = "metrics") -> pd.DataFrame:
+    df = read_parts(exp, kind).to_pandas()
+    keys = ["trial", "iteration"] + (["split"] if kind == "evals" else [])
+    return df.sort_values(keys).reset_index(drop=True)
+
+
+def download(uri: str, dest: Path) -> None:
+    """A local copy of everything under ``uri``."""
+    fs, root = pafs.FileSystem.from_uri(uri)
+    dest.mkdir(parents=True)
+    pafs.copy_files(
+        root, str(dest), source_filesystem=fs, destination_filesystem=pafs.LocalFileSystem()
+    )
+
+
+@pytest.mark.slow
+def test_sweep_on_s3_analyses_as_its_local_copy(s3, write_grid, toy_dataset, tmp_path, capsys):
+    exp = f"{s3}/sweeps/g"
+    path = write_grid(storage=f"{s3}/sweeps", seeds=[0, 1], dataset=str(toy_dataset))
+    assert main(["launch", str(path), "--dry-run"]) == 0
+    assert part_names(exp) == []  # a dry run starts nothing
+    assert main(["launch", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "summary: 2/2 trials finished" in out, out
+
+    m = frame(exp)
+    assert m.groupby("trial")["iteration"].apply(list).to_dict() == {
+        "complete_s0_g0.85": [1, 2, 3, 4, 5, 6],
+        "complete_s1_g0.85": [1, 2, 3, 4, 5, 6],
+    }
+    assert m["train_acc"].between(0, 1).all() and (m["iter_time_s"] > 0).all()
+    ev = frame(exp, "evals")
+    assert len(ev) == 2 * 3 * 3 and sorted(set(ev["iteration"])) == [0, 3, 6]
+    # The notebook's way: pandas through s3fs, which reads AWS_ENDPOINT_URL too.
+    nb = pd.read_parquet(f"{exp}/metrics").sort_values(["trial", "iteration"])
+    pd.testing.assert_frame_equal(
+        nb.reset_index(drop=True)[m.columns].astype(m.dtypes.to_dict()), m, check_exact=True
+    )
+
+    local = tmp_path / "copy" / "g"
+    download(exp, local)
+    assert main(["analyze", exp, "--out", str(tmp_path / "from_s3")]) == 0
+    assert main(["analyze", str(local), "--out", str(tmp_path / "from_copy")]) == 0
+    for name in OUTPUTS:
+        a, b = (tmp_path / d / name for d in ("from_s3", "from_copy"))
+        assert a.read_text() == b.read_text(), name
+    table = pd.read_csv(tmp_path / "from_s3" / "table1.csv").set_index("split")
+    last = ev[ev["iteration"] == 6].groupby("split")["acc"].mean()
+    assert table["acc_mean"].to_dict() == pytest.approx(last.to_dict(), abs=1e-12)
+    assert set(table["n_seeds"]) == {2}
+
+    def report(d: str) -> list[str]:
+        lines = (tmp_path / d / "report.md").read_text().splitlines()
+        return [ln for ln in lines if not ln.startswith("- experiment: ")]
+
+    assert report("from_s3") == report("from_copy")
+    assert f"- experiment: `{exp}`" in (tmp_path / "from_s3" / "report.md").read_text()
+
+
+def test_analyze_s3_writes_a_local_folder_by_default(s3, tmp_path, monkeypatch, capsys):
+    from sketchsweep.storage import ParquetSink
+
+    sink = ParquetSink(f"{s3}/p/tiny", "complete_s0_g0.85")
+    sink.start(0, {"setting": "complete", "seed": 0, "gamma": 0.85, "iterations": 2})
+    sink.metrics([{"iteration": i, "val_acc": 0.25 * i, "train_acc": 0.5} for i in (1, 2)])
+    monkeypatch.chdir(tmp_path)
+    assert main(["analyze", f"{s3}/p/tiny"]) == 0
+    assert (tmp_path / "tiny-analysis" / "report.md").is_file()
+    assert "- experiment: `s3://" in (tmp_path / "tiny-analysis" / "report.md").read_text()
+    assert main(["analyze", f"{s3}/p/nothing"]) == 2
+    assert f"experiment folder {s3}/p/nothing does not exist" in capsys.readouterr().err
+
+
+def _users(endpoint: str) -> dict[str, tuple[str, str]]:
+    """IAM users of moto: 'rw' may do anything on S3, 'ro' only read."""
+    iam = boto3.client("iam", endpoint_url=endpoint)
+    keys = {}
+    for user, actions in (("rw", ["s3:*"]), ("ro", ["s3:Get*", "s3:List*", "s3:HeadBucket"])):
+        try:
+            iam.create_user(UserName=user)
+        except iam.exceptions.EntityAlreadyExistsException:
+            pass
+        policy = {
+            "Version": "2012-10-17",
+            "Statement": [{"Effect": "Allow", "Action": actions, "Resource": "*"}],
+        }
+        iam.put_user_policy(UserName=user, PolicyName="s3", PolicyDocument=json.dumps(policy))
+        key = iam.create_access_key(UserName=user)["AccessKey"]
+        keys[user] = (key["AccessKeyId"], key["SecretAccessKey"])
+    return keys
+
+
+BAD = {
+    "unreachable": "cannot reach http://127.0.0.1:{port}: start the server or fix AWS_ENDPOINT_URL",
+    "missing-bucket": "bucket no-such-bucket does not exist: create it or fix the bucket's name",
+    "wrong-credentials": "the credentials were refused (SIGNATURE_DOES_NOT_MATCH): set "
+    "AWS_ACCESS_KEY_ID and AWS_SECRET_ACCESS_KEY",
+    "read-only": "is read-only for these credentials (ACCESS_DENIED): use a prefix they may write",
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_storage_is_refused_before_any_trial(
+    case, s3, moto_server, write_grid, toy_dataset, monkeypatch, capsys
+):
+    storage = f"{s3}/sweeps"
+    port = free_port()
+    if case == "unreachable":
+        monkeypatch.setenv("AWS_ENDPOINT_URL", f"http://127.0.0.1:{port}")
+    elif case == "missing-bucket":
+        storage = "s3://no-such-bucket/sweeps"
+    else:
+        keys = _users(moto_server)
+        key_id, secret = keys["rw" if case == "wrong-credentials" else "ro"]
+        monkeypatch.setenv("AWS_ACCESS_KEY_ID", key_id)
+        monkeypatch.setenv(
+            "AWS_SECRET_ACCESS_KEY", "wrong" if case == "wrong-credentials" else secret
+        )
+        moto_auth(moto_server, "0")
+    try:
+        path = write_grid(storage=storage, dataset=str(toy_dataset))
+        for args in (["--dry-run"], []) if case != "unreachable" else ([],):
+            assert main(["launch", str(path), *args]) == 2
+            err = capsys.readouterr().err
+            assert err.startswith(f"error: storage {storage}"), err
+            assert BAD[case].format(port=port) in err and err.count("\n") == 1, err
+            assert not ray.is_initialized()
+    finally:
+        if case in ("wrong-credentials", "read-only"):
+            moto_auth(moto_server, "inf")
+    if case == "read-only":
+        assert part_names(f"{storage}/g") == [] and part_names(f"{storage}/g", "configs") == []
