@@ -14,7 +14,6 @@ import signal
 import socket
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -237,47 +236,6 @@ def test_failed_trial_is_reported_and_resumed_by_a_relaunch(
         assert after[kept] == before[kept]  # resumed from iteration 4, not restarted
     assert "metrics/retrieve_s3_g0.85__0000005-0000005.parquet" not in after
     check_rows(exp, trials=1, iterations=6)
-
-
-LOOPBACK = ("127.0.0.1", "::1", "::ffff:127.0.0.1")
-
-
-class ListenSampler(threading.Thread):
-    """Every listening TCP socket of this process and its descendants, sampled until stopped:
-    (process name, address, port)."""
-
-    def __init__(self) -> None:
-        super().__init__(daemon=True)
-        self.stop, self.seen = threading.Event(), set()
-
-    def run(self) -> None:
-        me = psutil.Process()
-        while not self.stop.is_set():
-            for p in [me, *me.children(recursive=True)]:
-                try:
-                    for c in p.net_connections(kind="tcp"):
-                        if c.status == psutil.CONN_LISTEN:
-                            self.seen.add((p.name(), c.laddr.ip, c.laddr.port))
-                except psutil.Error:
-                    pass
-            self.stop.wait(0.3)
-
-
-def test_local_mode_listens_on_loopback_only(write_grid, toy_dataset, fake_launch, monkeypatch):
-    monkeypatch.setenv("FAKE_SLEEP", "0.5")  # trials of ~3 s: workers up while sampled
-    path = write_grid(seeds=[0, 1], overrides=FAKE, dataset=str(toy_dataset))
-    sampler = ListenSampler()
-    sampler.start()
-    try:
-        assert fake_launch(path) == 0
-    finally:
-        sampler.stop.set()
-        sampler.join()
-    names = {name for name, _, _ in sampler.seen}
-    assert {"gcs_server", "raylet"} <= names, sampler.seen
-    assert any(n.startswith("ray::") for n in names), sampler.seen  # trial workers
-    beyond = sorted(s for s in sampler.seen if s[1] not in LOOPBACK)
-    assert beyond == [], beyond
 
 
 @pytest.mark.slow

@@ -1,5 +1,6 @@
-"""Object storage on a real S3 server (moto, on loopback): a sweep writes to s3://, analysis
-reads it back as it reads a local copy, and bad storage is refused before any trial starts."""
+"""Object storage on a real S3 server (moto, on loopback): a local-mode sweep writes to s3://
+(its Ray processes listening on loopback only), analysis reads it back as it reads a local
+copy, and bad storage is refused before any trial starts."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import pandas as pd
 import pyarrow.fs as pafs
 import pytest
 import ray
+from listening import LOOPBACK, ListenSampler
 from s3_server import free_port, moto_auth
 
 from sketchsweep.cli import main
@@ -41,14 +43,25 @@ def download(uri: str, dest: Path) -> None:
 
 
 @pytest.mark.slow
-def test_sweep_on_s3_analyses_as_its_local_copy(s3, write_grid, toy_dataset, tmp_path, capsys):
+def test_local_sweep_on_s3_analyses_as_its_local_copy(
+    s3, write_grid, toy_dataset, tmp_path, capsys
+):
     exp = f"{s3}/sweeps/g"
     path = write_grid(storage=f"{s3}/sweeps", seeds=[0, 1], dataset=str(toy_dataset))
     assert main(["launch", str(path), "--dry-run"]) == 0
     assert part_names(exp) == []  # a dry run starts nothing
-    assert main(["launch", str(path)]) == 0
+    sampler = ListenSampler()  # local mode: Ray's processes listen on loopback only
+    sampler.start()
+    try:
+        assert main(["launch", str(path)]) == 0
+    finally:
+        sampler.stop.set()
+        sampler.join()
     out = capsys.readouterr().out
     assert "summary: 2/2 trials finished" in out, out
+    names = {name for name, _, _ in sampler.seen}
+    assert {"gcs_server", "raylet"} <= names and any(n.startswith("ray::") for n in names)
+    assert sorted(s for s in sampler.seen if s[1] not in LOOPBACK) == []
 
     m = frame(exp)
     assert m.groupby("trial")["iteration"].apply(list).to_dict() == {
