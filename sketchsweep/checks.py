@@ -97,15 +97,20 @@ def _probe(fs: pafs.FileSystem, root: str) -> None:
             break
 
 
+def dataset_uri_error(dataset: str) -> str:
+    """Why a dataset given as a URI is refused, and the fix."""
+    return (
+        f"dataset {dataset!r} is a URI: datasets are read from a folder, so copy it to the "
+        "same path on every node (e.g. aws s3 sync) and name that folder"
+    )
+
+
 def check_dataset(grid: Grid) -> None:
     path = grid.dataset_path
     if path in BUNDLED_DATASETS:
         return
     if "://" in path:
-        raise GridError(
-            f"{grid.path}: dataset {grid.dataset!r} is a URI: datasets are read from a folder, "
-            "so copy it to the same path on every node and name that folder"
-        )
+        raise GridError(f"{grid.path}: {dataset_uri_error(grid.dataset)}")
     if not os.path.isdir(path):
         raise GridError(
             f"{grid.path}: dataset {grid.dataset!r} does not exist ({path}): "

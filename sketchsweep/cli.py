@@ -48,9 +48,12 @@ def _merge(sets: dict[str, Any], **explicit: Any) -> dict[str, Any]:
 
 
 def _check_dataset(dataset: str) -> None:
+    from sketchsweep.checks import dataset_uri_error
     from sketchsweep.grid import BUNDLED_DATASETS
 
-    if dataset not in BUNDLED_DATASETS and "://" not in dataset and not os.path.isdir(dataset):
+    if "://" in dataset:
+        raise UserError(dataset_uri_error(dataset))
+    if dataset not in BUNDLED_DATASETS and not os.path.isdir(dataset):
         raise UserError(f"dataset {dataset!r} does not exist: use emoji40 or a dataset folder")
 
 

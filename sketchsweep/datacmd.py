@@ -25,6 +25,10 @@ MAX_PER_ROW = 20
 def info(dataset: str, as_json: bool, out: TextIO | None = None) -> int:
     """Print what ``dataset`` holds (``as_json``: one JSON object); returns the exit code."""
     out = out or sys.stdout
+    if "://" in dataset:
+        from sketchsweep.checks import dataset_uri_error
+
+        raise DataError(dataset_uri_error(dataset))
     summary = describe(load_dataset(DataConfig(dataset=dataset)))
     if as_json:
         out.write(json.dumps(summary) + "\n")

@@ -51,6 +51,7 @@ def test_parse_sets():
         (["--gamma", "1.5"], "gamma 1.5 is outside (0, 1]"),
         (["--iterations", "0"], "iterations must be a positive integer"),
         (["--dataset", "/no/such/folder"], "dataset '/no/such/folder' does not exist"),
+        (["--dataset", "s3://b/ds"], "dataset 's3://b/ds' is a URI: datasets are read from a"),
     ],
 )
 def test_trial_argument_errors(tmp_path, capsys, argv, message):
@@ -63,6 +64,12 @@ def test_trial_argument_errors(tmp_path, capsys, argv, message):
     err = capsys.readouterr().err
     assert err.startswith("error: ") and err.count("\n") == 1 and message in err, err
     assert not (tmp_path / "out").exists()
+
+
+def test_data_info_refuses_a_dataset_uri_in_one_line(capsys):
+    assert main(["data", "info", "--dataset", "gs://bucket/sketchy"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "copy it to the same path on every node" in err, err
 
 
 def tiny_args(dataset: Path, **over) -> list[str]:
