@@ -1,4 +1,5 @@
-"""moto's standalone S3 server as a child process on loopback, for the storage tests."""
+"""moto's standalone S3 server as a child process on loopback, and what the storage tests
+check with it."""
 
 from __future__ import annotations
 
@@ -8,6 +9,8 @@ import sys
 import time
 import urllib.request
 from pathlib import Path
+
+import pyarrow.fs as pafs
 
 
 def free_port() -> int:
@@ -67,3 +70,37 @@ def moto_auth(endpoint: str, free_requests: str) -> None:
         headers={"Content-Type": "text/plain"},
     )
     urllib.request.urlopen(req, timeout=10).close()
+
+
+def download(uri: str, dest: Path) -> None:
+    """A local copy of everything under ``uri``."""
+    fs, root = pafs.FileSystem.from_uri(uri)
+    dest.mkdir(parents=True)
+    pafs.copy_files(
+        root, str(dest), source_filesystem=fs, destination_filesystem=pafs.LocalFileSystem()
+    )
+
+
+ANALYSIS_TABLES = ("table1.csv", "table1.md", "symbolicity.csv", "semanticity.csv")
+
+
+def assert_same_analysis(exp: str, tmp: Path) -> Path:
+    """``analyze exp`` (a URI) writes the same tables and report.md (but for the line naming
+    the experiment) as ``analyze`` on a local copy; the folder of the former."""
+    from sketchsweep.cli import main
+
+    local = tmp / "copy" / exp.rstrip("/").rsplit("/", 1)[-1]
+    download(exp, local)
+    assert main(["analyze", exp, "--out", str(tmp / "from_s3")]) == 0
+    assert main(["analyze", str(local), "--out", str(tmp / "from_copy")]) == 0
+    for name in ANALYSIS_TABLES:
+        a, b = (tmp / d / name for d in ("from_s3", "from_copy"))
+        assert a.read_text() == b.read_text(), name
+
+    def report(d: str) -> list[str]:
+        lines = (tmp / d / "report.md").read_text().splitlines()
+        return [ln for ln in lines if not ln.startswith("- experiment: ")]
+
+    assert report("from_s3") == report("from_copy")
+    assert f"- experiment: `{exp}`" in (tmp / "from_s3" / "report.md").read_text()
+    return tmp / "from_s3"

@@ -1,5 +1,6 @@
 """Several Ray nodes on this machine (ray.cluster_utils.Cluster: real raylets on 127.0.0.1), a
-sweep to s3:// on moto, and a worker node lost mid-sweep."""
+sweep of real tiny trials to s3:// on moto, a worker node lost mid-sweep, and the analysis of
+the result from s3:// compared with that of a local copy."""
 
 from __future__ import annotations
 
@@ -12,10 +13,12 @@ import time
 from pathlib import Path
 
 import cluster_trial
+import pandas as pd
 import pytest
 import ray
 import ray.cloudpickle
 from ray.cluster_utils import Cluster
+from s3_server import assert_same_analysis
 from sketchsweep_fakes import TINY
 
 from sketchsweep import launch as launch_mod
@@ -141,6 +144,14 @@ def test_sweep_on_two_workers_survives_losing_one(
     ev = read_parts(exp, "evals").to_pandas()
     assert len(ev) == 4 * 3 * 3 and not ev.duplicated(["trial", "iteration", "split"]).any()
     assert sorted(set(ev["iteration"])) == [0, 6, 12]
+    # Analysis of the cluster's sweep from s3:// is that of a local copy.
+    out_dir = assert_same_analysis(exp, tmp_path)
+    table = pd.read_csv(out_dir / "table1.csv")
+    last = ev[ev["iteration"] == ITERS].groupby(["setting", "split"])["acc"].mean()
+    assert table.set_index(["setting", "split"])["acc_mean"].to_dict() == pytest.approx(
+        last.to_dict(), abs=1e-12
+    )
+    assert len(table) == 2 * 3 and set(table["n_seeds"]) == {2}
     for t in trials:  # no duplicate parts: disjoint ranges covering 1..ITERS
         spans = sorted(
             tuple(int(x) for x in n.split("__")[1][: -len(".parquet")].split("-"))

@@ -1,24 +1,27 @@
 """Object storage on a real S3 server (moto, on loopback): a local-mode sweep writes to s3://
-(its Ray processes listening on loopback only), analysis reads it back as it reads a local
-copy, and bad storage is refused before any trial starts."""
+(its Ray processes listening on loopback only) and is restored from there, analysis reads
+s3://, and bad storage is refused before any trial starts. The multi-node sweep's analysis
+is compared with a local copy's in test_multinode.py."""
 
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import boto3
 import pandas as pd
-import pyarrow.fs as pafs
 import pytest
 import ray
+import ray.cloudpickle
+import sketchsweep_fakes as fakes
 from listening import LOOPBACK, ListenSampler
 from s3_server import free_port, moto_auth
 
+from sketchsweep import launch as launch_mod
 from sketchsweep.cli import main
+from sketchsweep.grid import trial_name
 from sketchsweep.storage import part_names, read_parts
 
-OUTPUTS = ("table1.csv", "table1.md", "symbolicity.csv", "semanticity.csv")
+FAKE = {**fakes.TINY, "iterations": 6, "flush_every": 2, "test_every": 3, "val_every": 2}
 
 
 @pytest.fixture(autouse=True)
@@ -33,30 +36,30 @@ def frame(exp: str, kind: str = "metrics") -> pd.DataFrame:
     return df.sort_values(keys).reset_index(drop=True)
 
 
-def download(uri: str, dest: Path) -> None:
-    """A local copy of everything under ``uri``."""
-    fs, root = pafs.FileSystem.from_uri(uri)
-    dest.mkdir(parents=True)
-    pafs.copy_files(
-        root, str(dest), source_filesystem=fs, destination_filesystem=pafs.LocalFileSystem()
-    )
-
-
 @pytest.mark.slow
-def test_local_sweep_on_s3_analyses_as_its_local_copy(
-    s3, write_grid, toy_dataset, tmp_path, capsys
+def test_local_sweep_on_s3_listens_on_loopback_and_restores_from_s3(
+    s3, write_grid, toy_dataset, monkeypatch, capsys
 ):
+    """Fake trials (sketchsweep_fakes) in local mode, Tune's files and ours on S3."""
     exp = f"{s3}/sweeps/g"
-    path = write_grid(storage=f"{s3}/sweeps", seeds=[0, 1], dataset=str(toy_dataset))
+    path = write_grid(
+        storage=f"{s3}/sweeps", seeds=[0, 1], dataset=str(toy_dataset), overrides=FAKE
+    )
     assert main(["launch", str(path), "--dry-run"]) == 0
-    assert part_names(exp) == []  # a dry run starts nothing
+    assert part_names(exp) == [] and part_names(exp, "configs") == []  # nothing started
+    monkeypatch.setenv("FAKE_SLEEP", "0.3")  # trials of ~2 s: workers up while sampled
+    monkeypatch.setattr(
+        launch_mod, "pretrain", lambda trials: ({"x": b""}, {trial_name(c): "x" for c in trials})
+    )
+    ray.cloudpickle.register_pickle_by_value(fakes)
     sampler = ListenSampler()  # local mode: Ray's processes listen on loopback only
     sampler.start()
     try:
-        assert main(["launch", str(path)]) == 0
+        assert launch_mod.launch(str(path), _run_trial=fakes.run_trial) == 0
     finally:
         sampler.stop.set()
         sampler.join()
+        ray.cloudpickle.unregister_pickle_by_value(fakes)
     out = capsys.readouterr().out
     assert "summary: 2/2 trials finished" in out, out
     names = {name for name, _, _ in sampler.seen}
@@ -68,33 +71,23 @@ def test_local_sweep_on_s3_analyses_as_its_local_copy(
         "complete_s0_g0.85": [1, 2, 3, 4, 5, 6],
         "complete_s1_g0.85": [1, 2, 3, 4, 5, 6],
     }
-    assert m["train_acc"].between(0, 1).all() and (m["iter_time_s"] > 0).all()
-    ev = frame(exp, "evals")
-    assert len(ev) == 2 * 3 * 3 and sorted(set(ev["iteration"])) == [0, 3, 6]
+    assert len(frame(exp, "evals")) == 2 * 2 * 3  # iterations 3 and 6, three splits
     # The notebook's way: pandas through s3fs, which reads AWS_ENDPOINT_URL too.
     nb = pd.read_parquet(f"{exp}/metrics").sort_values(["trial", "iteration"])
     pd.testing.assert_frame_equal(
         nb.reset_index(drop=True)[m.columns].astype(m.dtypes.to_dict()), m, check_exact=True
     )
 
-    local = tmp_path / "copy" / "g"
-    download(exp, local)
-    assert main(["analyze", exp, "--out", str(tmp_path / "from_s3")]) == 0
-    assert main(["analyze", str(local), "--out", str(tmp_path / "from_copy")]) == 0
-    for name in OUTPUTS:
-        a, b = (tmp_path / d / name for d in ("from_s3", "from_copy"))
-        assert a.read_text() == b.read_text(), name
-    table = pd.read_csv(tmp_path / "from_s3" / "table1.csv").set_index("split")
-    last = ev[ev["iteration"] == 6].groupby("split")["acc"].mean()
-    assert table["acc_mean"].to_dict() == pytest.approx(last.to_dict(), abs=1e-12)
-    assert set(table["n_seeds"]) == {2}
-
-    def report(d: str) -> list[str]:
-        lines = (tmp_path / d / "report.md").read_text().splitlines()
-        return [ln for ln in lines if not ln.startswith("- experiment: ")]
-
-    assert report("from_s3") == report("from_copy")
-    assert f"- experiment: `{exp}`" in (tmp_path / "from_s3" / "report.md").read_text()
+    # Relaunched against the same prefix (as after losing the head), Tune restores from S3.
+    before = {k: part_names(exp, k) for k in ("metrics", "evals", "configs")}
+    ray.cloudpickle.register_pickle_by_value(fakes)
+    try:
+        assert launch_mod.launch(str(path), _run_trial=fakes.run_trial) == 0
+    finally:
+        ray.cloudpickle.unregister_pickle_by_value(fakes)
+    out = capsys.readouterr().out
+    assert f"resuming {exp}: finished trials are kept" in out and "2/2 trials finished" in out
+    assert {k: part_names(exp, k) for k in before} == before
 
 
 def test_analyze_s3_writes_a_local_folder_by_default(s3, tmp_path, monkeypatch, capsys):
