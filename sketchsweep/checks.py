@@ -60,16 +60,17 @@ def _bucket_missing(uri: str) -> str:
 def check_storage(storage: str) -> None:
     """Reach ``storage`` and write and delete a probe file there; a one-line UserError that
     says which of reaching it, the credentials, the bucket or writing failed."""
+    remote, missing = "://" in storage, False
     try:
         fs, root = resolve(storage)
-        if "://" in storage:  # reach the endpoint, with these credentials
+        if remote:  # reach the endpoint with these credentials, then find the bucket
             fs.get_file_info(pafs.FileSelector(root, allow_not_found=True))
+            bucket = fs.get_file_info(root.split("/", 1)[0])
+            missing = bucket.type == pafs.FileType.NotFound
     except Exception as e:
         raise UserError(storage_error(storage, e, write=False)) from None
-    if "://" in storage:
-        bucket = root.split("/", 1)[0]
-        if fs.get_file_info(bucket).type == pafs.FileType.NotFound:
-            raise UserError(f"storage {storage}: {_bucket_missing(storage)}")
+    if missing:
+        raise UserError(f"storage {storage}: {_bucket_missing(storage)}")
     try:
         _probe(fs, root)
     except Exception as e:
