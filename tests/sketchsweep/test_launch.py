@@ -324,7 +324,15 @@ def _sid(p: psutil.Process) -> int | None:
 
 @pytest.mark.slow
 def test_launch_on_a_ray_head(write_grid, tmp_path, toy_dataset, ray_head, capsys):
+    big = write_grid(settings=["one-step"], dataset=str(toy_dataset), resources={"cpu": 3})
+    assert main(["launch", str(big), "--address", ray_head, "--dry-run"]) == 2
+    err = capsys.readouterr().err  # the head was started with 2 CPUs
+    assert (
+        "no node has 3 CPUs; the cluster's largest node has 2" in err and not ray.is_initialized()
+    )
     path = write_grid(settings=["one-step"], seeds=[0, 1], dataset=str(toy_dataset))
+    assert main(["launch", str(path), "--address", ray_head, "--dry-run"]) == 0
+    assert "g: 2 trials" in capsys.readouterr().out
     assert main(["launch", str(path), "--address", ray_head]) == 0
     assert "summary: 2/2 trials finished" in capsys.readouterr().out
     check_rows(tmp_path / "results" / "g", trials=2, iterations=6)
