@@ -85,12 +85,38 @@ def check_rows(exp: Path, trials: int, iterations: int) -> None:
 
 def test_dry_run_lists_trials_and_writes_nothing(write_grid, tmp_path, capsys):
     path = write_grid(
-        settings=["complete", "one-step"], seeds=[0, 1], resources={"cpu": 2, "gpu": 0.5}
+        settings=["complete", "one-step"], seeds=[0, 1], resources={"cpu": 2, "gpu": 0}
     )
     assert main(["launch", str(path), "--dry-run"]) == 0
     out = capsys.readouterr().out
-    assert "g: 4 trials, preset quick, dataset emoji40, each 2 cpu + 0.5 gpu" in out
+    assert "g: 4 trials, preset quick, dataset emoji40, each 2 cpu + 0 gpu" in out
     assert re.search(r"one-step_s1_g0\.85\s+one-step\s+1\s+0\.85\s+6", out)
+    assert not (tmp_path / "results").exists()
+
+
+def test_dry_run_refuses_what_a_launch_refuses(write_grid, tmp_path, capsys):
+    """A missing dataset, resources no node has, unwritable storage: exit 2 without Ray."""
+    cpus = os.cpu_count()
+    gpus = launch_mod.local_resources()["GPU"]
+    cases = [
+        (dict(dataset=str(tmp_path / "nodata")), f"dataset '{tmp_path}/nodata' does not exist"),
+        (
+            dict(resources={"cpu": 1, "gpu": gpus + 1}),
+            f"no node has {gpus + 1:g} GPUs; the cluster's largest node has {gpus:g}: "
+            "lower resources.gpu in the grid",
+        ),
+        (
+            dict(resources={"cpu": cpus + 1, "gpu": 0}),
+            f"no node has {cpus + 1} CPUs; the cluster's largest node has {cpus}",
+        ),
+        (dict(storage=str(tmp_path / "file" / "r")), f"storage {tmp_path}/file/r is not writable"),
+    ]
+    (tmp_path / "file").write_text("")
+    for keys, message in cases:
+        assert main(["launch", str(write_grid(**keys)), "--dry-run"]) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1, err
+        assert not ray.is_initialized()
     assert not (tmp_path / "results").exists()
 
 
@@ -294,7 +320,15 @@ def _sid(p: psutil.Process) -> int | None:
 
 @pytest.mark.slow
 def test_launch_on_a_ray_head(write_grid, tmp_path, toy_dataset, ray_head, capsys):
+    big = write_grid(settings=["one-step"], dataset=str(toy_dataset), resources={"cpu": 3})
+    assert main(["launch", str(big), "--address", ray_head, "--dry-run"]) == 2
+    err = capsys.readouterr().err  # the head was started with 2 CPUs
+    assert (
+        "no node has 3 CPUs; the cluster's largest node has 2" in err and not ray.is_initialized()
+    )
     path = write_grid(settings=["one-step"], seeds=[0, 1], dataset=str(toy_dataset))
+    assert main(["launch", str(path), "--address", ray_head, "--dry-run"]) == 0
+    assert "g: 2 trials" in capsys.readouterr().out
     assert main(["launch", str(path), "--address", ray_head]) == 0
     assert "summary: 2/2 trials finished" in capsys.readouterr().out
     check_rows(tmp_path / "results" / "g", trials=2, iterations=6)
