@@ -150,6 +150,11 @@ def _asset(name: str) -> str:
     return resources.files("analysis").joinpath("viewer", name).read_text()
 
 
+def _name(path) -> str:
+    """An experiment's name from its folder or URI."""
+    return str(path).rstrip("/").rsplit("/", 1)[-1]
+
+
 def write_html(md_path: Path, results: Results, out: Path) -> Path:
     """``out`` (report.html): report.md at ``md_path`` with its figures, then the viewer."""
     body = markdown_html(md_path.read_text(), md_path.parent)
@@ -167,7 +172,7 @@ def write_html(md_path: Path, results: Results, out: Path) -> Path:
     )
     page = (
         '<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">'
-        f"<title>sketchsweep report: {html.escape(results.path.name)}</title>"
+        f"<title>sketchsweep report: {html.escape(_name(results.path))}</title>"
         f"<style>{_asset('viewer.css')}</style></head><body>"
         '<div id="report"><p><a href="#games">Games, step by step</a> (the game viewer, '
         f"at the end)</p>{body}</div>\n{viewer}"
