@@ -261,7 +261,13 @@ PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     # Ours, to run a whole trial in minutes on 2 CPU cores on emoji40: a 64 px canvas,
     # a quarter-width sender, EfficientNet-Lite0, and the schedules scaled to the budget.
+    # On the rows of docs/fidelity.md it keeps the reference's values but one:
+    # feature_dropout 0. [ref]'s dropout is VGG16's fc6/fc7 dropout; on EfficientNet-Lite0's
+    # pooled features it has no counterpart, and it slows the receiver: `ceiling` (2026-12-16,
+    # docs/results.md) gives seen accuracy 0.50-0.62 after 300 updates with it, 0.76-0.81
+    # without it.
     "quick": {
+        "feature_dropout": 0.0,
         "canvas_size": 64,
         "backbone": "efficientnet_lite0",
         "sender_width": 16,
