@@ -64,7 +64,7 @@ def _straightforward_rollout(trial, batch, ctx_img):
     import torch
     from torch.func import functional_call
 
-    from trainables.game import Rollout
+    from trainables.game import finish_rollout
     from trainables.render import composite
     from trainables.sender import coord_planes, explore, sender_planes
 
@@ -126,27 +126,9 @@ def _straightforward_rollout(trial, batch, ctx_img):
         canvas = nxt.detach()
         if not last and bool(ended.all()):
             break
-    st = {k: torch.stack(v, 1) for k, v in rec.items()}
-    n = st["probs"].shape[1]
-    values = frozen_values = next_values = None
-    if with_values:
-        values, frozen_values = st["val"], st["fval"]
-        if n < steps or cfg.game.bootstrap_last:  # one step more for v_phi(X_R)
-            extra = functional_call(a.value, frozen, value_inputs(canvas, draw(canvas, n)))
-        else:
-            extra = torch.zeros_like(frozen_values[:, 0])
-        next_values = torch.cat([frozen_values[:, 1:], extra[:, None]], 1)
-    return Rollout(
-        probs=st["probs"],
-        actions=st["act"],
-        done=st["done"],
-        rewards=st["rew"],
-        values=values,
-        frozen_values=frozen_values,
-        next_values=next_values,
-        kway=torch.zeros_like(st["act"]),
-        kway_all=torch.zeros_like(st["act"]),
-        final_canvas=canvas,
-        steps=steps,
-        target=batch.target,
-    )
+    n = len(rec["probs"])
+    extra = None
+    if with_values and (n < steps or cfg.game.bootstrap_last):  # one step more for v_phi(X_R)
+        extra = functional_call(a.value, frozen, value_inputs(canvas, draw(canvas, n)))
+    rec["kway"] = rec["kall"] = [torch.zeros_like(x) for x in rec["act"]]  # no probe here
+    return finish_rollout(rec, canvas, steps, batch.target, extra)

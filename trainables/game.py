@@ -198,10 +198,12 @@ def rollout(
     extra = None
     if play.with_values and (len(rec["probs"]) < steps or play.bootstrap_last):
         extra = frozen_value(prev_f, draw(canvas, len(rec["probs"]))[1])  # v_phi(X_R)
-    return _finish(rec, final, steps, batch.target, extra)
+    return finish_rollout(rec, final, steps, batch.target, extra)
 
 
-def _finish(rec, final, steps, target, extra) -> Rollout:
+def finish_rollout(rec, final, steps, target, extra) -> Rollout:
+    """The Rollout of per-step records (lists of [B] tensors by key: probs, act, done, rew,
+    kway, kall; val, fval with values; canv with canvases); ``extra`` v_phi(X_R) or None."""
     stack = {k: torch.stack(v, 1) for k, v in rec.items() if v}
     values = frozen = next_values = None
     if "fval" in stack:
