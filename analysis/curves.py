@@ -13,6 +13,7 @@ import pandas as pd  # noqa: E402
 
 from analysis.aggregate import DEFAULT_GAMMA, label, over_seeds, setting_rank  # noqa: E402
 from analysis.load import NoData  # noqa: E402
+from trainables import columns  # noqa: E402
 
 YLABELS = {
     "val_acc": "validation accuracy",
@@ -20,7 +21,7 @@ YLABELS = {
     "train_acc": "training accuracy",
     "train_steps": "training steps",
 }
-KSTEPS = ("val_acc_1", "val_acc_3", "val_acc_5", "val_acc_7")
+KSTEPS = tuple(f"val_acc_{k}" for k in columns.KSTEPS)
 
 
 def _band(ax, agg: pd.DataFrame, name: str) -> None:

@@ -35,7 +35,6 @@ GAMES_COLUMNS = {
     "canvases": "object", "probs": "object", "sketch": "object", "sender_image": "object",
     "context": "object", "context_classes": "object",
 }  # fmt: skip
-SPLITS = ("seen", "unseen_instance", "unseen_class")
 _SKETCH = re.compile(r"^iter_(\d+)\.npz$")
 
 

@@ -26,6 +26,7 @@ from typing import Any
 
 import yaml
 
+from trainables import columns
 from trainables.config import SETTINGS, TrialConfig, coerce, field_names, make_config
 from trainables.errors import UserError
 
@@ -214,8 +215,8 @@ def parse(raw: Any, path: str = "<grid>") -> Grid:
 
 
 def trial_name(cfg: TrialConfig) -> str:
-    """The trial's name (docs/layout.md); the same as trainables.trainable.trial_name."""
-    return f"{cfg.game.setting}_s{cfg.seed}_g{cfg.game.gamma:g}"
+    """The trial's name (docs/layout.md, trainables.columns.trial_name)."""
+    return columns.trial_name(cfg.game.setting, cfg.seed, cfg.game.gamma)
 
 
 def check_batch(cfg: TrialConfig) -> None:

@@ -17,10 +17,12 @@ from typing import Any
 
 from ray import tune
 
+from trainables.columns import trial_name
+
 
 def flat_trial_name(flat: dict[str, Any]) -> str:
     """The trial name (docs/layout.md) from a flat config."""
-    return f"{flat['setting']}_s{flat['seed']}_g{float(flat['gamma']):g}"
+    return trial_name(flat["setting"], flat["seed"], flat["gamma"])
 
 
 def _fmt(v: Any, spec: str) -> str:

@@ -1,6 +1,17 @@
 """The columns a trial reports (docs/layout.md): per iteration, and per recorded game; no torch
 import."""
 
+SPLITS = ("seen", "unseen_instance", "unseen_class")
+"""The three test sets (SPEC section 5), in this order everywhere."""
+KSTEPS = (1, 3, 5, 7)
+"""The k of the k-step probes (val_acc_k, val_ref_acc_k)."""
+
+
+def trial_name(setting: str, seed: int, gamma: float) -> str:
+    """A trial's name in every path and row: ``f"{setting}_s{seed}_g{gamma:g}"``."""
+    return f"{setting}_s{int(seed)}_g{float(gamma):g}"
+
+
 METRIC_COLUMNS = (
     "train_acc",
     "train_steps",

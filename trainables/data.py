@@ -20,11 +20,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from trainables.columns import SPLITS  # re-exported: data.SPLITS
 from trainables.config import DataConfig
 from trainables.errors import DataError
 from trainables.pixels import SKETCH_BASE, decode, fit, read_rgb, sketch_of
 
-SPLITS = ("seen", "unseen_instance", "unseen_class")
 IMAGE_EXTS = (".jpg", ".jpeg", ".png", ".bmp", ".webp")
 SKETCH_METHODS = ("auto", "dataset", "xdog", "canny")
 NUM_CHOICES = 3

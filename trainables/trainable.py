@@ -16,7 +16,8 @@ import numpy as np
 import torch
 
 from trainables.agents import build_agents, features, to_tensor_images
-from trainables.columns import METRIC_COLUMNS
+from trainables.columns import KSTEPS, METRIC_COLUMNS, SPLITS
+from trainables.columns import trial_name as _name
 from trainables.config import TrialConfig
 from trainables.game import Batch, Play, Rollout, rollout
 from trainables.record import record_games
@@ -26,9 +27,6 @@ from trainables.surrogate import (
     reinforce_final,
     surrogate_losses,
 )
-
-SPLITS = ("seen", "unseen_instance", "unseen_class")
-KSTEPS = (1, 3, 5, 7)
 
 
 class Sink(Protocol):
@@ -45,7 +43,8 @@ class TrainingDiverged(RuntimeError):
 
 
 def trial_name(cfg: TrialConfig) -> str:
-    return f"{cfg.game.setting}_s{cfg.seed}_g{cfg.game.gamma:g}"
+    """The trial's name (trainables.columns.trial_name) from its config."""
+    return _name(cfg.game.setting, cfg.seed, cfg.game.gamma)
 
 
 def resolve_device(name: str) -> torch.device:
