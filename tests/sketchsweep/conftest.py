@@ -16,7 +16,6 @@ from s3_server import MotoServer
 from sketchsweep_fakes import TINY
 
 from sketchsweep import launch as launch_mod
-from sketchsweep.grid import trial_name
 
 
 @pytest.fixture(scope="session")
@@ -76,9 +75,7 @@ def fake_launch(monkeypatch, tmp_path):
     monkeypatch.setenv("FAKE_FAIL_DIR", str(tmp_path / "failed"))
     monkeypatch.setenv("FAKE_FAIL_AT", "5")
     (tmp_path / "failed").mkdir()
-    monkeypatch.setattr(
-        launch_mod, "pretrain", lambda trials: ({"x": b""}, {trial_name(c): "x" for c in trials})
-    )
+    monkeypatch.setattr(launch_mod, "pretrain", fakes.no_pretrain)
 
     def run(path) -> int:
         return launch_mod.launch(str(path), _run_trial=fakes.run_trial)

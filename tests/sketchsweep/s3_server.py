@@ -1,5 +1,5 @@
 """moto's standalone S3 server as a child process on loopback, and what the storage tests
-check with it."""
+check with it: a sweep's exact end state, its analysis from s3:// against a local copy's."""
 
 from __future__ import annotations
 
@@ -10,7 +10,10 @@ import time
 import urllib.request
 from pathlib import Path
 
+import pandas as pd
 import pyarrow.fs as pafs
+
+from sketchsweep.storage import part_names, read_parts
 
 
 def free_port() -> int:
@@ -104,3 +107,27 @@ def assert_same_analysis(exp: str, tmp: Path) -> Path:
     assert report("from_s3") == report("from_copy")
     assert f"- experiment: `{exp}`" in (tmp / "from_s3" / "report.md").read_text()
     return tmp / "from_s3"
+
+
+def assert_exact(exp: str, trials: list[str], iters: int, eval_at: list[int]) -> pd.DataFrame:
+    """The end state of a sweep under ``exp`` (a folder or a URI) after any failure: exactly one
+    metrics row per (trial, iteration) for iterations 1..iters of each of ``trials``, every
+    eval row (three splits at each iteration of ``eval_at``, none twice), and no duplicate
+    parts (each trial's metrics parts: disjoint ranges covering 1..iters). The eval rows."""
+    m = read_parts(exp).to_pandas()
+    got = {t: sorted(g["iteration"]) for t, g in m.groupby("trial")}
+    assert got == {t: list(range(1, iters + 1)) for t in trials}
+    ev = read_parts(exp, "evals").to_pandas()
+    assert not ev.duplicated(["trial", "iteration", "split"]).any()
+    splits = ev.groupby(["trial", "iteration"])["split"].apply(sorted).to_dict()
+    every = sorted(["seen", "unseen_instance", "unseen_class"])
+    assert splits == {(t, i): every for t in trials for i in eval_at}
+    for t in trials:
+        spans = sorted(
+            tuple(int(x) for x in n.split("__")[1][: -len(".parquet")].split("-"))
+            for n in part_names(exp)
+            if n.split("__")[0] == t
+        )
+        covered = [i for a, b in spans for i in range(a, b + 1)]
+        assert covered == list(range(1, iters + 1)), (t, spans)
+    return ev

@@ -49,6 +49,13 @@ def eta_fits(eta: float, left: int, rate: str) -> bool:
     return left / (r + 0.005) - 0.5 <= eta <= left / max(r - 0.005, 1e-9) + 0.5
 
 
+def no_pretrain(trials: list) -> tuple[dict[str, bytes], dict[str, str]]:
+    """launch.pretrain's stand-in: one empty sender for every trial (the fakes read none)."""
+    from sketchsweep.grid import trial_name
+
+    return {"x": b""}, {trial_name(c): "x" for c in trials}
+
+
 def run_trial(cfg, sink, state=None, sender_init=None, dataset=None):
     it = json.loads(state)["iteration"] if state else 0
     flat = cfg.to_flat()

@@ -18,11 +18,12 @@ import pytest
 import ray
 import ray.cloudpickle
 from ray.cluster_utils import Cluster
-from s3_server import assert_same_analysis
+from s3_server import assert_exact, assert_same_analysis
 from sketchsweep_fakes import TINY
 
 from sketchsweep import launch as launch_mod
-from sketchsweep.storage import part_names, read_parts
+from sketchsweep.grid import load, trial_name
+from sketchsweep.storage import part_names
 
 ROOT = Path(__file__).parents[2]
 ITERS = 12
@@ -136,14 +137,8 @@ def test_sweep_on_two_workers_survives_losing_one(
     assert {e["sender_sha"] for e in attempts} == {sha}
     assert events(log, "worker-pretrain") == []
 
-    m = read_parts(exp).to_pandas()
-    trials = sorted(set(m["trial"]))
-    assert len(trials) == 4
-    got = {t: sorted(g["iteration"]) for t, g in m.groupby("trial")}
-    assert got == {t: list(range(1, ITERS + 1)) for t in trials}  # one row per (trial, it)
-    ev = read_parts(exp, "evals").to_pandas()
-    assert len(ev) == 4 * 3 * 3 and not ev.duplicated(["trial", "iteration", "split"]).any()
-    assert sorted(set(ev["iteration"])) == [0, 6, 12]
+    trials = [trial_name(c) for c in load(str(path)).trials()]
+    ev = assert_exact(exp, trials, ITERS, [0, 6, 12])
     # Analysis of the cluster's sweep from s3:// is that of a local copy.
     out_dir = assert_same_analysis(exp, tmp_path)
     table = pd.read_csv(out_dir / "table1.csv")
@@ -152,11 +147,3 @@ def test_sweep_on_two_workers_survives_losing_one(
         last.to_dict(), abs=1e-12
     )
     assert len(table) == 2 * 3 and set(table["n_seeds"]) == {2}
-    for t in trials:  # no duplicate parts: disjoint ranges covering 1..ITERS
-        spans = sorted(
-            tuple(int(x) for x in n.split("__")[1][: -len(".parquet")].split("-"))
-            for n in part_names(exp)
-            if n.split("__")[0] == t
-        )
-        covered = [i for a, b in spans for i in range(a, b + 1)]
-        assert covered == list(range(1, ITERS + 1)), (t, spans)

@@ -10,28 +10,25 @@ import functools
 import json
 import os
 import re
-import shutil
 import signal
-import subprocess
 import sys
 import time
 import warnings
 from pathlib import Path
 
 import pandas as pd
-import psutil
 import pyarrow.fs as pafs
 import pytest
 import ray
 import ray.cloudpickle
 import yaml
+from drivers import driver, kill_driver, wait_until
 from sketchsweep_fakes import TINY
 
 from sketchsweep import launch as launch_mod
 from sketchsweep.cli import main
 from sketchsweep.storage import StorageWarning, first_unreadable, read_parts
 
-ROOT = Path(__file__).parents[2]
 ITERS = 15
 # Real trials of ~3 s: 15 iterations, a checkpoint every 3, tests at 0, 6, 12 and 15.
 REAL = {**TINY, "iterations": ITERS, "flush_every": 3, "val_every": 3, "test_every": 6}
@@ -106,72 +103,18 @@ def _parts_per_trial(exp: Path) -> dict[str, int]:
     return out if len(out) == 2 else {}
 
 
-def _session(sid: int) -> list[psutil.Process]:
-    """The live (not zombie) processes of session ``sid``."""
-    out = []
-    for p in psutil.process_iter():
-        try:
-            if os.getsid(p.pid) == sid and p.status() != psutil.STATUS_ZOMBIE:
-                out.append(p)
-        except (ProcessLookupError, PermissionError, psutil.Error):
-            pass
-    return out
-
-
-def start_driver(grid: Path, short_tmp: Path, log) -> subprocess.Popen:
-    """``sketchsweep launch grid`` in a subprocess, its output to ``log``, Ray's files under
-    ``short_tmp`` (Ray's socket paths must stay short)."""
-    short_tmp.mkdir(exist_ok=True)
-    env = {
-        **os.environ,
-        "PYTHONPATH": str(ROOT),
-        "TMPDIR": str(short_tmp),
-        "RAY_USAGE_STATS_ENABLED": "0",
-    }
-    return subprocess.Popen(
-        [sys.executable, "-m", "sketchsweep", "launch", str(grid)],
-        cwd=ROOT,
-        env=env,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        start_new_session=True,  # the driver and every Ray process it starts: one session
-    )
-
-
 @pytest.mark.slow
 def test_driver_killed_mid_sweep_is_resumed_bit_identically(
     tmp_path, toy_dataset, reference, capsys
 ):
     path = grid_file(tmp_path, "sweep", tmp_path / "results", toy_dataset)
     exp = tmp_path / "results" / "sweep"
-    short_tmp = Path("/tmp") / f"sks-kill-{os.getpid()}"
-    log = open(tmp_path / "driver.log", "w")
-    proc = start_driver(path, short_tmp, log)
-    try:
-        deadline = time.time() + 120
-        while min(_parts_per_trial(exp).values(), default=0) < 2:  # checkpoints at 3 and 6
-            assert proc.poll() is None, (tmp_path / "driver.log").read_text()
-            assert time.time() < deadline, (tmp_path / "driver.log").read_text()
-            time.sleep(0.02)
+    log_path = tmp_path / "driver.log"
+    with driver(path, log_path) as proc:
+        # checkpoints at 3 and 6
+        wait_until(lambda: min(_parts_per_trial(exp).values(), default=0) >= 2, proc, log_path)
         time.sleep(0.2)  # Tune snapshots its state at every 2nd checkpoint of a trial
-        tree = psutil.Process(proc.pid).children(recursive=True)
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=20)  # (not through psutil: Popen must reap its own child)
-        others = {p.pid: p for p in [*tree, *_session(proc.pid)] if p.pid != proc.pid}
-        for p in others.values():  # any Ray process that left the process group
-            try:
-                p.send_signal(signal.SIGKILL)
-            except psutil.NoSuchProcess:
-                pass
-        psutil.wait_procs(list(others.values()), timeout=20)
-        assert not _session(proc.pid)  # nothing of the killed sweep outlives it
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-        log.close()
-        shutil.rmtree(short_tmp, ignore_errors=True)
-    assert proc.returncode == -signal.SIGKILL
+        kill_driver(proc)
     written = len(read_parts(str(exp)))
     assert 0 < written < 2 * ITERS  # killed in the middle
 
@@ -201,23 +144,11 @@ def test_ctrl_c_ends_in_a_summary_and_a_relaunch_finishes(tmp_path, toy_dataset)
     relaunch finishes every trial."""
     path = grid_file(tmp_path, "sigint", tmp_path / "results", toy_dataset, seeds=[0, 1, 2])
     exp = tmp_path / "results" / "sigint"
-    short_tmp = Path("/tmp") / f"sks-int-{os.getpid()}"
     log_path = tmp_path / "driver.log"
-    with open(log_path, "w") as log:
-        proc = start_driver(path, short_tmp, log)
-        try:
-            deadline = time.time() + 120
-            while not list((exp / "metrics").glob("*.parquet")):
-                assert proc.poll() is None, log_path.read_text()
-                assert time.time() < deadline, log_path.read_text()
-                time.sleep(0.02)
-            proc.send_signal(signal.SIGINT)  # the driver only, as a terminal's Ctrl-C would
-            rc = proc.wait(timeout=90)
-        finally:
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
-            shutil.rmtree(short_tmp, ignore_errors=True)
+    with driver(path, log_path) as proc:
+        wait_until(lambda: list((exp / "metrics").glob("*.parquet")), proc, log_path)
+        proc.send_signal(signal.SIGINT)  # the driver only, as a terminal's Ctrl-C would
+        rc = proc.wait(timeout=90)
     out = log_path.read_text()
     assert "Traceback" not in out, out
     assert re.search(r"summary: [0-2]/3 trials finished", out), out

@@ -6,6 +6,7 @@ is compared with a local copy's in test_multinode.py."""
 from __future__ import annotations
 
 import json
+import logging
 
 import boto3
 import pandas as pd
@@ -13,13 +14,14 @@ import pytest
 import ray
 import ray.cloudpickle
 import sketchsweep_fakes as fakes
+from drivers import driver, kill_driver, wait_until
 from listening import LOOPBACK, ListenSampler
-from s3_server import free_port, moto_auth
+from s3_server import assert_exact, free_port, moto_auth
 
 from sketchsweep import launch as launch_mod
 from sketchsweep.cli import main
-from sketchsweep.grid import trial_name
-from sketchsweep.storage import part_names, read_parts
+from sketchsweep.grid import load, trial_name
+from sketchsweep.storage import join, part_names, read_parts, resolve
 
 FAKE = {**fakes.TINY, "iterations": 6, "flush_every": 2, "test_every": 3, "val_every": 2}
 
@@ -48,9 +50,7 @@ def test_local_sweep_on_s3_listens_on_loopback_and_restores_from_s3(
     assert main(["launch", str(path), "--dry-run"]) == 0
     assert part_names(exp) == [] and part_names(exp, "configs") == []  # nothing started
     monkeypatch.setenv("FAKE_SLEEP", "0.3")  # trials of ~2 s: workers up while sampled
-    monkeypatch.setattr(
-        launch_mod, "pretrain", lambda trials: ({"x": b""}, {trial_name(c): "x" for c in trials})
-    )
+    monkeypatch.setattr(launch_mod, "pretrain", fakes.no_pretrain)
     ray.cloudpickle.register_pickle_by_value(fakes)
     sampler = ListenSampler()  # local mode: Ray's processes listen on loopback only
     sampler.start()
@@ -88,6 +88,67 @@ def test_local_sweep_on_s3_listens_on_loopback_and_restores_from_s3(
     out = capsys.readouterr().out
     assert f"resuming {exp}: finished trials are kept" in out and "2/2 trials finished" in out
     assert {k: part_names(exp, k) for k in before} == before
+
+
+def checkpointed(exp: str) -> bool:
+    """Tune's experiment state under ``exp`` records a checkpoint of every trial."""
+    from ray.tune import ExperimentAnalysis
+
+    quiet = logging.getLogger("ray.tune.analysis.experiment_analysis")
+    level = quiet.level
+    quiet.setLevel(logging.ERROR)  # its warning: no result.json (Tune's loggers are off)
+    try:
+        trials = ExperimentAnalysis(exp).trials
+    except ValueError:  # no snapshot yet
+        return False
+    finally:
+        quiet.setLevel(level)
+    return all(t.checkpoint is not None for t in trials)
+
+
+@pytest.mark.slow
+def test_driver_killed_mid_sweep_on_s3_is_resumed_exactly(
+    s3, write_grid, toy_dataset, tmp_path, monkeypatch
+):
+    """The driver of a sweep to s3:// (fake trials, in a subprocess and a session of its own)
+    killed with SIGKILL once some but not all metrics parts are on S3, then relaunched against
+    the same prefix: Tune restores from S3 and the end state is exact."""
+    exp = f"{s3}/sweeps/g"
+    iters = 12  # a part every 2 iterations: 6 a trial
+    path = write_grid(
+        storage=f"{s3}/sweeps",
+        seeds=[0, 1],
+        dataset=str(toy_dataset),
+        overrides={**FAKE, "iterations": iters},
+    )
+    trials = [trial_name(c) for c in load(str(path)).trials()]
+    monkeypatch.setenv("FAKE_SLEEP", "0.3")  # trials of ~4 s
+
+    def parts() -> list[str]:
+        return [n.split("__")[0] for n in part_names(exp)]
+
+    log = tmp_path / "killed.log"
+    with driver(path, log, fake=True) as proc:
+        wait_until(lambda: min(map(parts().count, trials)) >= 2 and checkpointed(exp), proc, log)
+        kill_driver(proc)  # nothing of the killed sweep outlives it
+    written = part_names(exp)
+    assert 2 * len(trials) <= len(written) < len(trials) * iters // 2, written
+    fs, root = resolve(exp)
+    first = {
+        n: fs.get_file_info(join(root, "metrics", n)).mtime
+        for n in written
+        if n.endswith("__0000001-0000002.parquet")
+    }
+
+    log = tmp_path / "relaunched.log"
+    with driver(path, log, fake=True) as proc:
+        rc = proc.wait(timeout=180)
+    out = log.read_text()
+    assert rc == 0 and f"resuming {exp}" in out and "summary: 2/2 trials finished" in out, out
+    kept = [n for n, t in first.items() if fs.get_file_info(join(root, "metrics", n)).mtime == t]
+    print(f"killed after {len(written)} parts; resumed from a checkpoint (parts 1-2 kept): {kept}")
+    assert len(kept) == len(trials)  # not started over: continued from checkpoints on S3
+    assert_exact(exp, trials, iters, [3, 6, 9, 12])
 
 
 def test_analyze_s3_writes_a_local_folder_by_default(s3, tmp_path, monkeypatch, capsys):
