@@ -1,5 +1,6 @@
 """Object storage on a real S3 server (moto, on loopback): a local-mode sweep writes to s3://
-(its Ray processes listening on loopback only) and is restored from there, analysis reads
+(its Ray processes listening on loopback only) and is restored from there, its driver killed
+with SIGKILL mid-sweep is relaunched against the same prefix and ends exact, analysis reads
 s3://, and bad storage is refused before any trial starts. The multi-node sweep's analysis
 is compared with a local copy's in test_multinode.py."""
 
@@ -90,8 +91,9 @@ def test_local_sweep_on_s3_listens_on_loopback_and_restores_from_s3(
     assert {k: part_names(exp, k) for k in before} == before
 
 
-def checkpointed(exp: str) -> bool:
-    """Tune's experiment state under ``exp`` records a checkpoint of every trial."""
+def checkpointed(exp: str) -> dict[str, int]:
+    """The iteration of each trial's newest checkpoint in Tune's experiment state under ``exp``
+    ({} until every trial has one): where a relaunch resumes it."""
     from ray.tune import ExperimentAnalysis
 
     quiet = logging.getLogger("ray.tune.analysis.experiment_analysis")
@@ -99,11 +101,13 @@ def checkpointed(exp: str) -> bool:
     quiet.setLevel(logging.ERROR)  # its warning: no result.json (Tune's loggers are off)
     try:
         trials = ExperimentAnalysis(exp).trials
-    except ValueError:  # no snapshot yet
-        return False
+    except (ValueError, OSError):  # no snapshot yet, or one being replaced
+        return {}
     finally:
         quiet.setLevel(level)
-    return all(t.checkpoint is not None for t in trials)
+    if not all(t.checkpoint for t in trials):
+        return {}
+    return {str(t): t.last_result["iteration"] for t in trials}  # each report: a checkpoint
 
 
 @pytest.mark.slow
@@ -111,8 +115,10 @@ def test_driver_killed_mid_sweep_on_s3_is_resumed_exactly(
     s3, write_grid, toy_dataset, tmp_path, monkeypatch
 ):
     """The driver of a sweep to s3:// (fake trials, in a subprocess and a session of its own)
-    killed with SIGKILL once some but not all metrics parts are on S3, then relaunched against
-    the same prefix: Tune restores from S3 and the end state is exact."""
+    killed with SIGKILL once some but not all metrics parts are on S3, one of them past the
+    checkpoint Tune's state records, then relaunched against the same prefix: Tune restores
+    from S3, and the end state holds exactly one metrics row per (trial, iteration), every eval
+    row and no duplicate part."""
     exp = f"{s3}/sweeps/g"
     iters = 12  # a part every 2 iterations: 6 a trial
     path = write_grid(
@@ -124,15 +130,19 @@ def test_driver_killed_mid_sweep_on_s3_is_resumed_exactly(
     trials = [trial_name(c) for c in load(str(path)).trials()]
     monkeypatch.setenv("FAKE_SLEEP", "0.3")  # trials of ~4 s
 
-    def parts() -> list[str]:
-        return [n.split("__")[0] for n in part_names(exp)]
+    def ahead() -> list[str]:
+        """Once Tune's state on S3 holds a checkpoint of each trial: the trials with a metrics
+        part past it (a relaunch must drop and write again), if any."""
+        at = checkpointed(exp)
+        names = [n.split("__")[0] for n in part_names(exp)]
+        return [t for t in trials if at and 2 * names.count(t) > at[t]]  # parts of 2 rows
 
     log = tmp_path / "killed.log"
     with driver(path, log, fake=True) as proc:
-        wait_until(lambda: min(map(parts().count, trials)) >= 2 and checkpointed(exp), proc, log)
+        wait_until(ahead, proc, log)
         kill_driver(proc)  # nothing of the killed sweep outlives it
-    written = part_names(exp)
-    assert 2 * len(trials) <= len(written) < len(trials) * iters // 2, written
+    written, at, behind = part_names(exp), checkpointed(exp), ahead()
+    assert behind and len(written) < len(trials) * iters // 2, written  # killed mid-sweep
     fs, root = resolve(exp)
     first = {
         n: fs.get_file_info(join(root, "metrics", n)).mtime
@@ -146,7 +156,10 @@ def test_driver_killed_mid_sweep_on_s3_is_resumed_exactly(
     out = log.read_text()
     assert rc == 0 and f"resuming {exp}" in out and "summary: 2/2 trials finished" in out, out
     kept = [n for n, t in first.items() if fs.get_file_info(join(root, "metrics", n)).mtime == t]
-    print(f"killed after {len(written)} parts; resumed from a checkpoint (parts 1-2 kept): {kept}")
+    print(
+        f"killed after {len(written)} parts, Tune's checkpoints on S3 at {at}, parts past them: "
+        f"{behind}; resumed from a checkpoint (parts 1-2 kept): {kept}"
+    )
     assert len(kept) == len(trials)  # not started over: continued from checkpoints on S3
     assert_exact(exp, trials, iters, [3, 6, 9, 12])
 
