@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from analysis.aggregate import label, sort_settings
-from analysis.load import SPLITS
+from trainables.columns import SPLITS
 
 TABLE1_COLUMNS = [
     "setting", "gamma", "label", "split", "acc_mean", "acc_sd", "steps_mean", "steps_sd",

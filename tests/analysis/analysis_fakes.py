@@ -11,8 +11,9 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from analysis.load import EVALS_COLUMNS, METRIC_VALUES, METRICS_COLUMNS, SPLITS
+from analysis.load import EVALS_COLUMNS, METRIC_VALUES, METRICS_COLUMNS
 from sketchsweep.storage import GAMES_SCHEMA
+from trainables.columns import SPLITS
 
 N_CLASSES, PER_CLASS, SIDE = 6, 6, 16
 CLASS_NAMES = [f"class{i}" for i in range(N_CLASSES)]
