@@ -45,9 +45,13 @@ class _Log:
                 self.notes.append(f"{what}: skipped: {e}")
             except Exception as e:
                 self.notes.append(f"{what}: skipped: {type(e).__name__}: {e}")
-        for w in caught:
-            if not issubclass(w.category, (DeprecationWarning, FutureWarning)):
-                self.notes.append(f"{what}: {w.message}")
+        self.notes += [f"{what}: {w.message}" for w in caught if worth_noting(w)]
+
+
+def worth_noting(w: warnings.WarningMessage) -> bool:
+    """A warning about the analysis, not a deprecation nor a ResourceWarning (an object of the
+    caller's, such as a subprocess, collected while the step ran)."""
+    return not issubclass(w.category, (DeprecationWarning, FutureWarning, ResourceWarning))
 
 
 def slug(setting: str, gamma: float) -> str:
@@ -153,7 +157,7 @@ def write_report(
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         results = load(exp_dir)
-    log.notes += [f"loading: {w.message}" for w in caught]
+    log.notes += [f"loading: {w.message}" for w in caught if worth_noting(w)]
     if results.metrics.empty:
         raise UserError(f"{exp_dir} has no metrics yet: wait for the first flush or check the path")
     settings = sorted(results.metrics["setting"].unique(), key=setting_rank)
