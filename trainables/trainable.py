@@ -104,7 +104,6 @@ class Trial:
         self.play_gen = torch.Generator(self.device).manual_seed(cfg.seed + 1)
         self.iteration = 0
         self.train_sender = cfg.rules.sender_trained
-        self.early_decision = cfg.rules.early_decision
         g = cfg.game
         self.rule = WaitRule(g.timeout_reward, g.bootstrap_last, g.mask_ended)
 
