@@ -28,28 +28,28 @@ def _first_line(e: BaseException) -> str:
     return text.splitlines()[0] if text else type(e).__name__
 
 
-def storage_error(uri: str, e: BaseException, write: bool) -> str:
-    """One line naming ``uri``, what went wrong with it and the fix, from a pyarrow error
-    met while reading (``write`` False) or writing it."""
+def storage_error(uri: str, e: BaseException, write: bool, what: str = "storage") -> str:
+    """One line naming ``uri`` (results ``storage`` or a ``dataset``), what went wrong with it
+    and the fix, from a pyarrow error met while reading (``write`` False) or writing it."""
     msg = _first_line(e)
     m = _CODE.search(msg)
     code = m.group(1) if m else ""
     if code == "NETWORK_CONNECTION" or "Could not connect" in msg or "resolve host" in msg:
         endpoint = os.environ.get("AWS_ENDPOINT_URL") or "the provider's default endpoint"
         return (
-            f"storage {uri}: cannot reach {endpoint}: start the server or fix AWS_ENDPOINT_URL "
+            f"{what} {uri}: cannot reach {endpoint}: start the server or fix AWS_ENDPOINT_URL "
             "(unset it for AWS itself)"
         )
     if code in ("NO_SUCH_BUCKET",) or re.search(r"Bucket '[^']*' not found", msg):
-        return f"storage {uri}: {_bucket_missing(uri)}"
+        return f"{what} {uri}: {_bucket_missing(uri)}"
     if code in _DENIED:
         if write:
             return (
                 f"storage {uri} is read-only for these credentials ({code}): use a prefix "
                 "they may write (s3:PutObject and s3:DeleteObject), or other credentials"
             )
-        return f"storage {uri}: the credentials were refused ({code}): {_CREDENTIALS}"
-    return f"storage {uri} is not {'writable' if write else 'readable'}: {msg}"
+        return f"{what} {uri}: the credentials were refused ({code}): {_CREDENTIALS}"
+    return f"{what} {uri} is not {'writable' if write else 'readable'}: {msg}"
 
 
 def _bucket_missing(uri: str) -> str:
@@ -98,12 +98,20 @@ def _probe(fs: pafs.FileSystem, root: str) -> None:
             break
 
 
-def dataset_uri_error(dataset: str) -> str:
-    """Why a dataset given as a URI is refused, and the fix."""
-    return (
-        f"dataset {dataset!r} is a URI: datasets are read from a folder, so copy it to the "
-        "same path on every node (e.g. aws s3 sync) and name that folder"
-    )
+def check_dataset_uri(uri: str) -> None:
+    """Reach a dataset in object storage and find files there (each node then mirrors it,
+    ``trainables.mirror``); a one-line UserError naming what failed and the fix."""
+    try:
+        fs, root = resolve(uri.rstrip("/"))
+        infos = fs.get_file_info(pafs.FileSelector(root, recursive=True, allow_not_found=True))
+        local = isinstance(fs, pafs.LocalFileSystem)  # file://: no bucket
+        bucket = None if local else fs.get_file_info(root.split("/", 1)[0])
+    except Exception as e:
+        raise UserError(storage_error(uri, e, write=False, what="dataset")) from None
+    if bucket is not None and bucket.type == pafs.FileType.NotFound:
+        raise UserError(f"dataset {uri}: {_bucket_missing(uri)}")
+    if not any(i.type == pafs.FileType.File for i in infos):
+        raise UserError(f"dataset {uri} holds no files: upload the dataset folder there first")
 
 
 def check_dataset(grid: Grid) -> None:
@@ -111,7 +119,8 @@ def check_dataset(grid: Grid) -> None:
     if path in BUNDLED_DATASETS:
         return
     if "://" in path:
-        raise GridError(f"{grid.path}: {dataset_uri_error(grid.dataset)}")
+        check_dataset_uri(path)
+        return
     if not os.path.isdir(path):
         raise GridError(
             f"{grid.path}: dataset {grid.dataset!r} does not exist ({path}): "

@@ -14,6 +14,7 @@ import time
 from typing import Any
 
 from trainables.errors import UserError
+from trainables.files import write_atomic
 
 
 def parse_sets(items: list[str] | None) -> dict[str, str]:
@@ -41,11 +42,12 @@ def _merge(sets: dict[str, Any], **explicit: Any) -> dict[str, Any]:
 
 
 def _check_dataset(dataset: str) -> None:
-    from sketchsweep.checks import dataset_uri_error
+    from sketchsweep.checks import check_dataset_uri
     from sketchsweep.grid import BUNDLED_DATASETS
 
     if "://" in dataset:
-        raise UserError(dataset_uri_error(dataset))
+        check_dataset_uri(dataset)
+        return
     if dataset not in BUNDLED_DATASETS and not os.path.isdir(dataset):
         raise UserError(f"dataset {dataset!r} does not exist: use emoji40 or a dataset folder")
 
@@ -166,11 +168,7 @@ def cmd_pretrain(args: argparse.Namespace) -> int:
     data = pretrained_sender(cfg, progress=True, threads=os.cpu_count())
     msg = f"sender ready: {len(data) / 1e6:.1f} MB in {time.time() - t0:.0f} s"
     if args.out:
-        tmp = f"{args.out}.tmp-{os.getpid()}"
-        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-        with open(tmp, "wb") as f:
-            f.write(data)
-        os.replace(tmp, args.out)
+        write_atomic(args.out, data)
         msg += f", written to {args.out}"
     print(msg)
     return 0

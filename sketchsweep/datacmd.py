@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -11,8 +12,9 @@ from typing import TextIO
 import cv2
 import numpy as np
 
-from trainables.config import DataConfig
+from trainables.config import DataConfig, make_config
 from trainables.data import SPLITS, DataError, Dataset, describe, load_dataset
+from trainables.errors import UserError
 
 THUMB = 48
 """Side of one thumbnail in the contact sheet, in pixels."""
@@ -22,14 +24,30 @@ MAX_PER_ROW = 20
 """Most images of one class shown in the sheet."""
 
 
-def info(dataset: str, as_json: bool, out: TextIO | None = None) -> int:
+def data_config(dataset: str, sets: list[str] | None = None) -> DataConfig:
+    """The data config a trial would have with ``--set key=value`` of the data fields (the
+    split: classes and images per class, the sketch source). A URI is checked first (it is
+    read from its local mirror, trainables.mirror)."""
+    from sketchsweep.cli import parse_sets
+
+    over = parse_sets(sets)
+    fields = [f.name for f in dataclasses.fields(DataConfig)]
+    for key in over:
+        if key not in fields:
+            raise UserError(f"--set {key}: not a data field: use one of {', '.join(fields[1:])}")
+    if "://" in dataset:
+        from sketchsweep.checks import check_dataset_uri
+
+        check_dataset_uri(dataset)
+    return make_config("paper", **over, dataset=dataset).data
+
+
+def info(
+    dataset: str, as_json: bool, out: TextIO | None = None, sets: list[str] | None = None
+) -> int:
     """Print what ``dataset`` holds (``as_json``: one JSON object); returns the exit code."""
     out = out or sys.stdout
-    if "://" in dataset:
-        from sketchsweep.checks import dataset_uri_error
-
-        raise DataError(dataset_uri_error(dataset))
-    summary = describe(load_dataset(DataConfig(dataset=dataset)))
+    summary = describe(load_dataset(data_config(dataset, sets)))
     if as_json:
         out.write(json.dumps(summary) + "\n")
         return 0
@@ -46,11 +64,11 @@ def info(dataset: str, as_json: bool, out: TextIO | None = None) -> int:
     return 0
 
 
-def sheet(dataset: str, out_png: str) -> int:
+def sheet(dataset: str, out_png: str, sets: list[str] | None = None) -> int:
     """Write a contact sheet: a row per class, each image followed by its sketch."""
     if not out_png.lower().endswith(".png"):
         raise DataError(f"contact sheet {out_png} must be a .png file: end --out with .png")
-    canvas = contact_sheet(load_dataset(DataConfig(dataset=dataset)))
+    canvas = contact_sheet(load_dataset(data_config(dataset, sets)))
     Path(out_png).parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(out_png, cv2.cvtColor(canvas, cv2.COLOR_RGB2BGR)):
         raise DataError(f"cannot write {out_png}: choose a writable --out path")
@@ -93,18 +111,27 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
     data = subparsers.add_parser("data", help="inspect a dataset")
     sub = data.add_subparsers(dest="data_command", required=True)
     p = sub.add_parser("info", help="classes, split sizes and test-game files of a dataset")
-    p.add_argument("--dataset", default="emoji40", help="'emoji40' (bundled) or a folder")
+    _dataset_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_info_cmd)
     p = sub.add_parser("sheet", help="contact sheet PNG: every image beside its sketch")
-    p.add_argument("--dataset", default="emoji40", help="'emoji40' (bundled) or a folder")
+    _dataset_args(p)
     p.add_argument("--out", required=True, help="PNG file to write")
     p.set_defaults(func=_sheet_cmd)
 
 
+def _dataset_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--dataset", default="emoji40", help="'emoji40' (bundled), a folder, or s3://... gs://..."
+    )
+    p.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="a data field, e.g. train_classes=5"
+    )
+
+
 def _info_cmd(args: argparse.Namespace) -> int:
-    return info(args.dataset, args.json)
+    return info(args.dataset, args.json, sets=args.set)
 
 
 def _sheet_cmd(args: argparse.Namespace) -> int:
-    return sheet(args.dataset, args.out)
+    return sheet(args.dataset, args.out, sets=args.set)

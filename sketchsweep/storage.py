@@ -15,7 +15,6 @@ import json
 import math
 import os
 import re
-import uuid
 import warnings
 from typing import Any
 
@@ -26,6 +25,7 @@ import pyarrow.fs as pafs
 import pyarrow.parquet as pq
 
 from trainables.columns import GAME_COLUMNS, METRIC_COLUMNS
+from trainables.files import write_atomic
 
 KEYS = [
     ("trial", pa.string()),
@@ -87,16 +87,6 @@ def resolve(uri: str) -> tuple[pafs.FileSystem, str]:
 def join(base: str, *parts: str) -> str:
     """``base/part/...`` for a local path or a URI (never os.sep on a URI)."""
     return "/".join([base.rstrip("/"), *parts])
-
-
-def write_atomic(fs: pafs.FileSystem, path: str, data: bytes) -> None:
-    """Write ``data`` to ``path`` whole or not at all: a temporary name, then a move."""
-    parent, name = path.rsplit("/", 1)
-    fs.create_dir(parent, recursive=True)
-    tmp = f"{parent}/.{name}.tmp-{uuid.uuid4().hex[:8]}"
-    with fs.open_output_stream(tmp) as out:
-        out.write(data)
-    fs.move(tmp, path)
 
 
 def _list(fs: pafs.FileSystem, folder: str) -> list[str]:
@@ -183,7 +173,7 @@ class ParquetSink:
                 _delete(self.fs, self._path("sketches", self.trial, name))
         self._clean_temporaries()
         data = json.dumps(config, indent=1, sort_keys=True).encode()
-        write_atomic(self.fs, self._path("configs", f"{self.trial}.json"), data)
+        write_atomic(self._path("configs", f"{self.trial}.json"), data, fs=self.fs)
 
     def _truncate_metrics(self, iteration: int) -> None:
         for name in _list(self.fs, self._path("metrics")):
@@ -224,7 +214,7 @@ class ParquetSink:
             return
         its = table["iteration"].to_pylist()
         name = f"{self.trial}__{min(its):07d}-{max(its):07d}.parquet"
-        write_atomic(self.fs, self._path("metrics", name), _parquet_bytes(table))
+        write_atomic(self._path("metrics", name), _parquet_bytes(table), fs=self.fs)
 
     def metrics(self, rows: list[dict[str, Any]]) -> None:
         """One part ``metrics/<trial>__<first>-<last>.parquet`` for these consecutive iterations."""
@@ -238,14 +228,14 @@ class ParquetSink:
         for it in sorted({int(r["iteration"]) for r in rows}):
             part = [r for r in rows if int(r["iteration"]) == it]
             data = _parquet_bytes(_table(part, EVALS_SCHEMA, self.keys))
-            write_atomic(self.fs, self._path("evals", f"{self.trial}__{it:07d}.parquet"), data)
+            write_atomic(self._path("evals", f"{self.trial}__{it:07d}.parquet"), data, fs=self.fs)
 
     def canvases(self, iteration: int, arrays: dict[str, np.ndarray]) -> None:
         """``sketches/<trial>/iter_<iteration>.npz`` (compressed)."""
         buf = io.BytesIO()
         np.savez_compressed(buf, **arrays)
         path = self._path("sketches", self.trial, f"iter_{iteration}.npz")
-        write_atomic(self.fs, path, buf.getvalue())
+        write_atomic(path, buf.getvalue(), fs=self.fs)
 
     def games(self, iteration: int, rows: list[dict[str, Any]]) -> None:
         """``games/<trial>__<iteration>.parquet``: the recorded games of that evaluation point."""
@@ -254,13 +244,13 @@ class ParquetSink:
         self._check_columns(rows, GAMES_SCHEMA)
         table = pa.Table.from_pylist([{**self.keys, **r} for r in rows], schema=GAMES_SCHEMA)
         path = self._path("games", f"{self.trial}__{iteration:07d}.parquet")
-        write_atomic(self.fs, path, _parquet_bytes(table))
+        write_atomic(path, _parquet_bytes(table), fs=self.fs)
 
     def checkpoint(self, state: bytes, iteration: int, last: dict[str, Any]) -> None:
         """``checkpoints/<trial>/state_<iteration>_<sha256[:16]>.pt``; the newest two are kept."""
         folder = self._path("checkpoints", self.trial)
         new = f"state_{iteration:07d}_{_sha(state)}.pt"
-        write_atomic(self.fs, f"{folder}/{new}", state)
+        write_atomic(f"{folder}/{new}", state, fs=self.fs)
         found = [(int(m["it"]), n) for n in _list(self.fs, folder) if (m := _CKPT.match(n))]
         # Anything at or after this iteration is from an abandoned future (or a damaged twin).
         stale = [n for it, n in found if it >= iteration and n != new]

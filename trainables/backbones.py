@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 import sys
-import tempfile
 import threading
 import urllib.request
 from collections.abc import Callable
@@ -21,6 +20,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from trainables.errors import UserError
+from trainables.files import atomic_output
 from trainables.frozen import frozen_ops
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
@@ -233,15 +233,11 @@ def _download(url: str, path: Path) -> bool:
     if response is None:
         return False
     print(f"downloading {url} to {path}", file=sys.stderr)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".part")
     try:
-        with os.fdopen(fd, "wb") as f, response:
+        with atomic_output(path) as f, response:
             while chunk := response.read(1 << 20):
                 f.write(chunk)
-        os.replace(tmp, path)
     except OSError:
-        Path(tmp).unlink(missing_ok=True)
         return False
     return True
 

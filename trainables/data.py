@@ -10,9 +10,8 @@ from __future__ import annotations
 
 import csv
 import hashlib
-import os
+import io
 import re
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +22,8 @@ import numpy as np
 from trainables.columns import SPLITS  # re-exported: data.SPLITS
 from trainables.config import DataConfig
 from trainables.errors import DataError
+from trainables.files import cache_dir, write_atomic
+from trainables.mirror import is_uri, mirror
 from trainables.pixels import SKETCH_BASE, decode, fit, read_rgb, sketch_of
 
 IMAGE_EXTS = (".jpg", ".jpeg", ".png", ".bmp", ".webp")
@@ -115,14 +116,20 @@ class _Plan:
 
 
 def load_dataset(cfg: DataConfig, size: int = 128) -> Dataset:
-    """Load ``cfg.dataset`` (``emoji40`` or a path), split it as ``cfg`` says, at ``size`` px."""
+    """Load ``cfg.dataset`` (``emoji40``, a folder, or a URI such as ``s3://bucket/prefix``,
+    read from its local mirror: ``trainables.mirror``), split as ``cfg`` says, at ``size`` px."""
     plan = _plan(cfg)
     method = _sketch_method(cfg.sketch, plan)
     splits = {s: _load_split(plan.splits[s], size, method) for s in SPLITS}
-    name = "emoji40" if cfg.dataset == "emoji40" else plan.root.name
+    if cfg.dataset == "emoji40":
+        name, root = "emoji40", str(plan.root)
+    elif is_uri(cfg.dataset):  # read from its mirror; named and shown as the URI
+        name, root = cfg.dataset.rstrip("/").rsplit("/", 1)[-1], cfg.dataset
+    else:
+        name, root = plan.root.name, str(plan.root)
     return Dataset(
         name=name,
-        root=str(plan.root),
+        root=root,
         layout=plan.layout,
         train_classes=plan.train,
         unseen_classes=plan.unseen,
@@ -131,12 +138,6 @@ def load_dataset(cfg: DataConfig, size: int = 128) -> Dataset:
         fingerprint=_fingerprint(plan, cfg),
         **splits,
     )
-
-
-def cache_dir() -> Path:
-    """Root of sketchsweep's caches: ``$SKETCHSWEEP_CACHE`` or ``~/.cache/sketchsweep``."""
-    env = os.environ.get("SKETCHSWEEP_CACHE")
-    return Path(env).expanduser() if env else Path.home() / ".cache" / "sketchsweep"
 
 
 def test_games_path(ds: Dataset, split: str, seed: int = 0, num_choices: int = NUM_CHOICES) -> Path:
@@ -205,12 +206,25 @@ def _plan(cfg: DataConfig) -> _Plan:
                 "reinstall sketchsweep or set dataset to a folder"
             )
         return _manifest_plan(root, cfg)
-    root = Path(cfg.dataset).expanduser()
+    root = _mirrored(cfg.dataset) if is_uri(cfg.dataset) else Path(cfg.dataset).expanduser()
     if not root.is_dir():
         raise DataError(f"dataset path {root} does not exist: set dataset to an existing folder")
     if _is_manifest(root / "manifest.csv"):
         return _manifest_plan(root, cfg)
     return _tree_plan(_scan(root), cfg)
+
+
+def _mirrored(uri: str) -> Path:
+    try:
+        return mirror(uri)
+    except DataError:
+        raise
+    except (OSError, ValueError) as e:  # pyarrow's errors: unreachable, refused, unknown scheme
+        first = (str(e).strip().splitlines() or [type(e).__name__])[0]
+        raise DataError(
+            f"dataset {uri} cannot be read ({first}): check the URI, AWS_ENDPOINT_URL and "
+            "the credentials"
+        ) from None
 
 
 def _scan(root: Path) -> _Tree:
@@ -580,16 +594,9 @@ def _read_games(path: Path, key: str, n: int) -> dict[str, np.ndarray] | None:
 
 
 def _write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    """Write atomically: a temporary file beside ``path``, then a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    write_atomic(path, buf.getvalue())
 
 
 def _games_path_if_possible(ds: Dataset, split: str) -> str | None:

@@ -14,7 +14,6 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import os
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +22,7 @@ import torch.nn.functional as F
 
 from trainables.agents import make_renderer, make_sender
 from trainables.config import TrialConfig
+from trainables.files import cache_dir, write_atomic
 from trainables.sender import coord_planes, sender_planes
 
 KEY_FIELDS = (
@@ -40,16 +40,15 @@ KEY_FIELDS = (
 )
 
 
-def cache_root() -> Path:
-    return Path(os.environ.get("SKETCHSWEEP_CACHE", Path.home() / ".cache" / "sketchsweep"))
-
-
 def sender_key(cfg: TrialConfig, ds) -> str:
     """Content key of a pretrained sender: the dataset's files and split, its sketches, the
     canvas and the sender's config (T is max_steps, so one-step shares complete's sender)."""
     flat = cfg.to_flat()
-    content = {"dataset": ds.fingerprint, "sketch_source": ds.sketch_source,
-               **{k: flat[k] for k in KEY_FIELDS}}
+    content = {
+        "dataset": ds.fingerprint,
+        "sketch_source": ds.sketch_source,
+        **{k: flat[k] for k in KEY_FIELDS},
+    }
     blob = json.dumps(content, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
@@ -215,7 +214,7 @@ def pretrained_sender(
 
     ds = dataset if dataset is not None else load_dataset(cfg.data, size=cfg.agent.canvas_size)
     key = sender_key(cfg, ds)
-    folder = cache_root() / "senders"
+    folder = cache_dir() / "senders"
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{key}.pt"
     with FileLock(str(path) + ".lock"):
@@ -236,10 +235,10 @@ def pretrained_sender(
             torch.set_num_threads(before)
         buf = io.BytesIO()
         torch.save(sender.state_dict(), buf)
-        tmp = path.with_suffix(".tmp")
-        tmp.write_bytes(buf.getvalue())
-        os.replace(tmp, path)
-        path.with_suffix(".json").write_text(json.dumps({"key": key, **report}, indent=1))
+        write_atomic(path, buf.getvalue())
+        write_atomic(
+            path.with_suffix(".json"), json.dumps({"key": key, **report}, indent=1).encode()
+        )
         if progress:
             print(format_report(report))
         return buf.getvalue()
@@ -260,5 +259,6 @@ def format_report(report: dict) -> str:
     )
     if "recall_by_step" in p:
         line += "\nrecall of the lines after each step: " + " ".join(
-            f"{r:.2f}" for r in p["recall_by_step"])
+            f"{r:.2f}" for r in p["recall_by_step"]
+        )
     return line

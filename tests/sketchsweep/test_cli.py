@@ -52,7 +52,7 @@ def test_parse_sets():
         (["--gamma", "1.5"], "gamma 1.5 is outside (0, 1]"),
         (["--iterations", "0"], "iterations must be a positive integer"),
         (["--dataset", "/no/such/folder"], "dataset '/no/such/folder' does not exist"),
-        (["--dataset", "s3://b/ds"], "dataset 's3://b/ds' is a URI: datasets are read from a"),
+        (["--dataset", "nosuch://b/ds"], "dataset nosuch://b/ds is not readable: Unrecognized"),
     ],
 )
 def test_trial_argument_errors(tmp_path, capsys, argv, message):
@@ -67,10 +67,16 @@ def test_trial_argument_errors(tmp_path, capsys, argv, message):
     assert not (tmp_path / "out").exists()
 
 
-def test_data_info_refuses_a_dataset_uri_in_one_line(capsys):
-    assert main(["data", "info", "--dataset", "gs://bucket/sketchy"]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "copy it to the same path on every node" in err, err
+def test_data_info_of_an_empty_dataset_uri_and_a_wrong_field_is_one_line(tmp_path, capsys):
+    """(A dataset on S3 read through its mirror: tests/sketchsweep/test_s3.py.)"""
+    (tmp_path / "empty").mkdir()
+    for argv, says in (
+        (["--dataset", f"file://{tmp_path / 'empty'}"], "holds no files: upload the dataset"),
+        (["--set", "batch_size=3"], "--set batch_size: not a data field: use one of sketch,"),
+    ):
+        assert main(["data", "info", *argv]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and says in err, err
 
 
 def tiny_args(dataset: Path, **over) -> list[str]:

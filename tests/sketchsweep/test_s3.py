@@ -237,3 +237,48 @@ def test_bad_storage_is_refused_before_any_trial(
             moto_auth(moto_server, "inf")
     if case == "read-only":
         assert part_names(f"{storage}/g") == [] and part_names(f"{storage}/g", "configs") == []
+
+
+def test_a_dataset_on_s3_is_mirrored_for_data_info_and_the_dry_run(
+    s3, toy_dataset, write_grid, tmp_path, monkeypatch, capsys
+):
+    """``data info`` and ``launch --dry-run`` read a dataset from s3:// (through its local
+    mirror, trainables.mirror) as they read the same folder on disk."""
+    import boto3
+
+    bucket = s3.split("://", 1)[1]
+    client = boto3.client("s3")  # AWS_ENDPOINT_URL: the moto server
+    for f in sorted(toy_dataset.rglob("*.png")):
+        client.upload_file(str(f), bucket, f"data/toy/{f.relative_to(toy_dataset).as_posix()}")
+    uri = f"{s3}/data/toy"
+    sets = ["--set", "train_classes=3", "--set", "unseen_classes=3", "--set", "seen_per_class=1"]
+    sets += ["--set", "unseen_per_class=1", "--set", "unseen_class_per_class=2"]
+
+    def info(dataset: str) -> dict:
+        assert main(["data", "info", "--dataset", dataset, "--json", *sets]) == 0, (
+            capsys.readouterr()
+        )
+        return json.loads(capsys.readouterr().out)
+
+    local, remote = info(str(toy_dataset)), info(uri)
+    assert (remote["root"], remote["name"]) == (uri, "toy")
+    drop = ("root", "name", "test_games")
+    assert {k: v for k, v in remote.items() if k not in drop} == {
+        k: v for k, v in local.items() if k not in drop
+    }  # the same fingerprint: the same pretrained sender and test games as the folder's
+
+    path = write_grid(storage=str(tmp_path / "results"), dataset=uri)
+    assert main(["launch", str(path), "--dry-run"]) == 0, capsys.readouterr().err
+    assert not ray.is_initialized()
+
+    for dataset, line in (
+        (f"{s3}/data/none", f"dataset {s3}/data/none holds no files: upload the dataset"),
+        ("s3://no-such-bucket/toy", "bucket no-such-bucket does not exist: create it"),
+    ):
+        assert main(["data", "info", "--dataset", dataset]) == 2
+        err = capsys.readouterr().err
+        assert line in err and err.count("\n") == 1, err
+    monkeypatch.setenv("AWS_ENDPOINT_URL", f"http://127.0.0.1:{free_port()}")
+    assert main(["launch", str(path), "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert f"dataset {uri}: cannot reach http://127.0.0.1:" in err and err.count("\n") == 1, err

@@ -84,15 +84,23 @@ def test_an_interrupted_write_leaves_no_part(tmp_path):
     sink = sink_at(tmp_path)
     real = sink.fs
 
-    class KilledBeforeRename:  # the process dies between writing and renaming
+    class FailsToRename:  # an error between writing and renaming: the temporary goes
         def __getattr__(self, name):
             return getattr(real, name)
 
         def move(self, src, dst):
+            raise OSError("no rename")
+
+    class KilledBeforeRename(FailsToRename):  # the process dies there: nothing is cleaned
+        def delete_file(self, path):
             raise OSError("killed")
 
+    sink.fs = FailsToRename()
+    with pytest.raises(OSError, match="no rename"):
+        sink.metrics(rows(1, 2))
+    assert os.listdir(tmp_path / "metrics") == []
     sink.fs = KilledBeforeRename()
-    with pytest.raises(OSError):
+    with pytest.raises(OSError, match="no rename"):
         sink.metrics(rows(1, 2))
     assert files(tmp_path, "metrics") == []  # only a hidden temporary
     assert len(os.listdir(tmp_path / "metrics")) == 1
