@@ -16,6 +16,7 @@ import contextlib
 import hashlib
 import json
 import logging
+import math
 import os
 import shutil
 import sys
@@ -36,7 +37,7 @@ from sketchsweep.checks import (  # noqa: F401 (check_storage: also sketchsweep.
     local_resources,
 )
 from sketchsweep.grid import Grid, GridError, load, trial_name
-from sketchsweep.loggers import LoggedSink, check_loggers
+from sketchsweep.loggers import TUNE_LOGGERS, LoggedSink, check_loggers, tune_callbacks
 from sketchsweep.progress import flat_trial_name, resume_command, summarise
 from sketchsweep.storage import (
     ParquetSink,
@@ -44,9 +45,9 @@ from sketchsweep.storage import (
     first_unreadable,
     join,
     resolve,
-    write_atomic,
 )
 from trainables.errors import UserError
+from trainables.files import write_atomic
 
 # Tune's own files stay small: no CSV/JSON/TensorBoard loggers (our Parquet has every row).
 TUNE_ENV = {
@@ -81,7 +82,7 @@ def launch(
     exp_dir = join(storage, grid.name)
     check_storage(storage)
     try:
-        check_loggers(grid.loggers, storage)
+        check_loggers(grid.loggers, storage, exp_dir)
     except UserError as e:
         raise GridError(f"{grid.path}: {e}") from None
     check_dataset(grid)
@@ -149,9 +150,9 @@ def record_grid(exp_dir: str, grid: Grid, grid_path: str) -> None:
     if fs.get_file_info(join(root, "grid.json")).type != pafs.FileType.NotFound:
         return
     with open(grid_path, "rb") as f:
-        write_atomic(fs, join(root, "grid.yaml"), f.read())
+        write_atomic(join(root, "grid.yaml"), f.read(), fs=fs)
     data = json.dumps(grid.normalised(), indent=1).encode()
-    write_atomic(fs, join(root, "grid.json"), data)
+    write_atomic(join(root, "grid.json"), data, fs=fs)
 
 
 def init_ray(address: str | None, tmp: str | None) -> None:
@@ -217,40 +218,74 @@ def warn_local_storage(storage: str) -> None:
 
 def pretrain(trials: list) -> tuple[dict[str, bytes], dict[str, str]]:
     """Pretrained sender bytes by content hash, and each trial's hash: one lookup (pretraining
-    on a cache miss) per distinct sender, in the driver, before any trial starts."""
+    on a cache miss) per distinct sender (``pretrain.sender_key``), in the driver, before any
+    trial starts."""
     from trainables import pretrain as pt
+    from trainables.data import load_dataset
 
-    fields = getattr(pt, "KEY_FIELDS", None)
+    datasets: dict[Any, Any] = {}
     senders: dict[str, bytes] = {}
     sender_of: dict[str, str] = {}
-    by_key: dict[Any, str] = {}
+    by_key: dict[str, str] = {}
     for cfg in trials:
-        flat = cfg.to_flat()
-        # The cache key is the dataset's content and these fields; without them, every trial.
-        key = (cfg.data, tuple(flat[k] for k in fields)) if fields else trial_name(cfg)
+        where = (cfg.data, cfg.agent.canvas_size)
+        if where not in datasets:
+            datasets[where] = load_dataset(cfg.data, size=cfg.agent.canvas_size)
+        key = pt.sender_key(cfg, datasets[where])
         if key not in by_key:
-            data = pt.pretrained_sender(cfg, progress=True, threads=os.cpu_count())
+            data = pt.pretrained_sender(
+                cfg, progress=True, threads=os.cpu_count(), dataset=datasets[where]
+            )
             by_key[key] = hashlib.sha256(data).hexdigest()
             senders.setdefault(by_key[key], data)
         sender_of[trial_name(cfg)] = by_key[key]
     return senders, sender_of
 
 
+def _scalars(row: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in row.items() if isinstance(v, (int, float, str, bool))}
+
+
+def _finite(row: dict[str, Any]) -> dict[str, Any]:
+    """A metrics row as a per-iteration report: its numbers, NaN (not measured) left out, and
+    no ``start_iteration`` (what tells the progress table that it is no checkpoint)."""
+    return {
+        k: v
+        for k, v in _scalars(row).items()
+        if not (isinstance(v, float) and not math.isfinite(v))
+    }
+
+
 class TuneSink(ParquetSink):
     """ParquetSink whose checkpoints go to Tune (state.pt in a checkpoint directory); each
-    report carries ``start_iteration``, where this run of the trial began (for its speed)."""
+    report carries ``start_iteration``, where this run of the trial began (for its speed).
+    With ``every_row`` (the driver's W&B or MLflow loggers are on), every metrics row is
+    reported too, just before the checkpoint that follows it, so Tune's callbacks see each
+    iteration; without it, only the checkpoints are."""
 
     reported: dict[str, Any] = {}
     start_iteration = 0
 
+    def __init__(self, exp_dir: str, trial: str, every_row: bool = False) -> None:
+        super().__init__(exp_dir, trial)
+        self.every_row, self.pending = every_row, []
+
     def start(self, iteration: int, config: dict[str, Any]) -> None:
-        self.start_iteration = iteration
+        self.start_iteration, self.pending = iteration, []
         super().start(iteration, config)
+
+    def metrics(self, rows: list[dict[str, Any]]) -> None:
+        super().metrics(rows)
+        if self.every_row:
+            self.pending += rows
 
     def checkpoint(self, state: bytes, iteration: int, last: dict[str, Any]) -> None:
         from ray import tune
 
-        metrics = {k: v for k, v in last.items() if isinstance(v, (int, float, str, bool))}
+        rows, self.pending = [r for r in self.pending if r["iteration"] < iteration], []
+        for row in rows:
+            tune.report(_finite(row))
+        metrics = _scalars(last)
         metrics["iteration"] = iteration
         metrics["start_iteration"] = self.start_iteration
         self.reported = metrics
@@ -286,7 +321,7 @@ def train_trial(
     ckpt = tune.get_checkpoint()
     if ckpt is not None:
         state = tune_state(ckpt.filesystem, ckpt.path, first_unreadable(exp_dir, name))
-    sink = TuneSink(exp_dir, name)
+    sink = TuneSink(exp_dir, name, every_row=any(x in TUNE_LOGGERS for x in loggers))
     logged = LoggedSink(sink, loggers, join(exp_dir, name))
     try:
         summary = run_trial(cfg, logged, state=state, sender_init=senders[sender_of[name]])
@@ -385,7 +420,7 @@ def run_tuner(
                 storage_path=storage,
                 failure_config=tune.FailureConfig(max_failures=grid.max_failures),
                 checkpoint_config=tune.CheckpointConfig(num_to_keep=2),
-                callbacks=[Progress()],
+                callbacks=[Progress(), *tune_callbacks(grid.loggers, grid.name, exp_dir)],
                 verbose=0,
             )
             tuner = tune.Tuner(

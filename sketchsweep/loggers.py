@@ -1,11 +1,19 @@
-"""Opt-in loggers of a sweep (grid.yaml ``loggers: [tensorboard]``), beside the Parquet results.
+"""Opt-in loggers of a sweep (grid.yaml ``loggers: [tensorboard, wandb, mlflow]``), beside the
+Parquet results.
 
-A trial's Sink is wrapped (``LoggedSink``) so that every metrics row, test result and recorded
-game the trial hands to storage also goes to each logger, in the trial's worker. TensorBoard
-writes, under ``<experiment>/<trial>/tensorboard/``, one scalar per metrics column and
+TensorBoard runs in the trial's worker: a trial's Sink is wrapped (``LoggedSink``) so that
+every metrics row, test result and recorded game the trial hands to storage also goes to it.
+It writes, under ``<experiment>/<trial>/tensorboard/``, one scalar per metrics column and
 iteration, the test accuracies at evaluation points, and a few games as image strips (the
 canvas after each step). A resumed trial drops its events after its checkpoint (purge_step),
 as storage drops its rows.
+
+W&B and MLflow are Ray Tune's own callbacks, in the driver (``tune_callbacks``). With either
+on, a trial reports every metrics row to Tune (``launch.TuneSink``), so they get a point per
+iteration, keyed by Tune's ``training_iteration`` and carrying the trial's ``iteration``.
+W&B runs offline (a run folder under the experiment) unless ``WANDB_API_KEY`` or
+``WANDB_MODE`` says otherwise; MLflow writes a local file store under the experiment unless
+``MLFLOW_TRACKING_URI`` names another store or a server.
 """
 
 from __future__ import annotations
@@ -13,6 +21,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from pathlib import Path
 from typing import Any
 
 import cv2
@@ -21,13 +30,31 @@ import numpy as np
 from trainables.columns import METRIC_COLUMNS
 from trainables.errors import UserError
 
-LOGGERS = ("tensorboard",)
+LOGGERS = ("tensorboard", "wandb", "mlflow")
+TUNE_LOGGERS = ("wandb", "mlflow")
+"""The loggers that are Tune callbacks in the driver (the others run in the trials)."""
+EXTRA = {"wandb": "wandb", "mlflow": "mlflow"}
+"""The package each Tune logger needs, and the sketchsweep extra that installs it."""
+MLFLOW_PROBE_S = 5
+"""How long the launch check waits for an MLflow server before it refuses the grid."""
 STRIPS = 3
 """Games of the seen split drawn as image strips at each evaluation point."""
 
 
-def check_loggers(loggers: tuple[str, ...], storage: str) -> None:
-    """A UserError naming the fix unless every logger can run with ``storage``."""
+def check_loggers(loggers: tuple[str, ...], storage: str, exp_dir: str = "") -> None:
+    """A UserError naming the fix unless every logger can run with ``storage`` (the grid's;
+    ``exp_dir``: the experiment's folder or URI in it)."""
+    for name in TUNE_LOGGERS:
+        if name in loggers:
+            try:
+                __import__(EXTRA[name])
+            except ImportError:
+                raise UserError(
+                    f"loggers: {name} needs the {EXTRA[name]} package: "
+                    f"pip install 'sketchsweep[{name}]'"
+                ) from None
+    if "mlflow" in loggers:
+        _check_mlflow(mlflow_uri(exp_dir or storage))
     if "tensorboard" in loggers:
         try:
             import tensorboardX  # noqa: F401
@@ -40,6 +67,99 @@ def check_loggers(loggers: tuple[str, ...], storage: str) -> None:
                 f"loggers: tensorboard writes local event files, not to {storage}: use a local "
                 "or NFS storage, or remove tensorboard from loggers"
             )
+
+
+def local_folder(exp_dir: str) -> str:
+    """Where the driver's loggers write files: the experiment's folder when it is local, else
+    the working directory (W&B's and MLflow's own default)."""
+    return os.getcwd() if "://" in exp_dir else os.path.abspath(exp_dir)
+
+
+def mlflow_uri(exp_dir: str) -> str:
+    """``MLFLOW_TRACKING_URI``, else a file store ``mlruns/`` beside the experiment's results."""
+    return os.environ.get("MLFLOW_TRACKING_URI") or Path(local_folder(exp_dir), "mlruns").as_uri()
+
+
+def wandb_mode() -> str:
+    """``WANDB_MODE`` if set, else online with an API key and offline without one."""
+    return os.environ.get("WANDB_MODE") or (
+        "online" if os.environ.get("WANDB_API_KEY") else "offline"
+    )
+
+
+def _check_mlflow(uri: str) -> None:
+    scheme = uri.split(":", 1)[0] if ":" in uri else "file"
+    if scheme in ("http", "https"):
+        import urllib.request
+
+        try:
+            urllib.request.urlopen(uri.rstrip("/") + "/health", timeout=MLFLOW_PROBE_S).close()
+        except OSError as e:
+            raise UserError(
+                f"loggers: mlflow cannot reach {uri} ({_reason(e)}): start the server or fix "
+                "MLFLOW_TRACKING_URI"
+            ) from None
+    elif scheme == "file":
+        folder = Path(uri.removeprefix("file://") if uri.startswith("file://") else uri)
+        parent = next((p for p in [folder, *folder.parents] if p.exists()), folder)
+        if not os.access(parent, os.W_OK):
+            raise UserError(
+                f"loggers: mlflow cannot write its file store {folder}: set MLFLOW_TRACKING_URI "
+                "to a writable folder or a server"
+            )
+    elif scheme not in ("sqlite", "postgresql", "mysql", "databricks"):
+        raise UserError(
+            f"loggers: mlflow tracking URI {uri!r} is not one MLflow knows: use a folder, "
+            "file://, sqlite:///, http(s):// or databricks"
+        )
+
+
+def _reason(e: BaseException) -> str:
+    return str(getattr(e, "reason", "") or e).strip().splitlines()[0]
+
+
+def tune_callbacks(loggers: tuple[str, ...], name: str, exp_dir: str) -> list:
+    """Ray Tune's W&B and MLflow callbacks for the grid ``name`` (the W&B project and the
+    MLflow experiment), their files under ``local_folder(exp_dir)``."""
+    callbacks: list = []
+    if "wandb" in loggers:
+        os.environ.setdefault("WANDB_SILENT", "true")
+        os.environ["WANDB_MODE"] = wandb_mode()  # Tune's callback asks for a key unless offline
+        callbacks.append(
+            _wandb_callback()(
+                project=os.environ.get("WANDB_PROJECT") or name,
+                dir=local_folder(exp_dir),
+                mode=wandb_mode(),
+                excludes=["start_iteration"],
+            )
+        )
+    if "mlflow" in loggers:
+        from ray.air.integrations.mlflow import MLflowLoggerCallback
+
+        uri = mlflow_uri(exp_dir)
+        if uri.startswith("file:"):  # MLflow 3 keeps its file store only on request
+            os.environ.setdefault("MLFLOW_ALLOW_FILE_STORE", "true")
+        callbacks.append(MLflowLoggerCallback(tracking_uri=uri, experiment_name=name))
+    return callbacks
+
+
+def _wandb_callback() -> type:
+    """Tune's WandbLoggerCallback, whose logging actor also waits for W&B's own service to
+    write the run out (``wandb.teardown``) before Tune kills the actor: with wandb 0.31,
+    ``finish`` returns first, and the last trial's offline run file was left empty."""
+    from ray.air.integrations.wandb import WandbLoggerCallback, _WandbLoggingActor
+
+    class _Actor(_WandbLoggingActor):
+        def run(self) -> None:
+            try:
+                super().run()
+            finally:
+                self._wandb.teardown()
+
+    class Callback(WandbLoggerCallback):
+        _logger_actor_cls = _Actor
+
+    return Callback
 
 
 def _decode(png: bytes) -> np.ndarray:

@@ -49,9 +49,11 @@ def rate(row: dict[str, Any], result: dict[str, Any]) -> float | None:
     it, t = result.get("iteration"), result.get("time_since_restore")
     if it is None or t is None:
         return None
-    if result.get("iterations_since_restore") == 1 or "first" not in row:
+    start = result.get("start_iteration")
+    restarted = row.get("start") != start or t < row.get("t", t)  # per-row reports come too
+    row["t"], row["start"] = t, start
+    if result.get("iterations_since_restore") == 1 or "first" not in row or restarted:
         row["first"] = (it, t)
-        start = result.get("start_iteration")
         done, took = (it - start, t) if start is not None else (0, 0.0)
     else:
         done, took = it - row["first"][0], t - row["first"][1]
@@ -104,6 +106,8 @@ class Progress(tune.Callback):
     def on_trial_result(
         self, iteration: int, trials: list, trial: Any, result: dict, **info: Any
     ) -> None:
+        if "start_iteration" not in result:  # a per-iteration report for W&B or MLflow
+            return
         row = self._row(trial)
         row["rate"] = rate(row, result)
         row.update({k: result.get(k) for k in ("iteration", "val_acc", "val_steps")})
