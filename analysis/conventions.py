@@ -129,8 +129,8 @@ def default_features_fn() -> FeaturesFn:
 
 
 def default_vectors(names: list[str]) -> np.ndarray:
-    """GloVe vectors [N, 50] of class names (``trainables.words``)."""
-    from trainables.words import word_vectors
+    """GloVe vectors [N, 50] of class names (``analysis.words``)."""
+    from analysis.words import word_vectors
 
     return np.asarray(word_vectors(list(names)), np.float64)
 

@@ -1,16 +1,47 @@
-"""Build the agents of a trial from its config, around the frozen receiver backbone f_R."""
+"""The agents of a trial (sender, receiver, value net, beside the renderer and the frozen f_R),
+and how they are built from its config."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import torch
+from torch import nn
 
 from trainables.config import TrialConfig
-from trainables.game import Agents
 from trainables.receiver import Receiver
 from trainables.render import Renderer
 from trainables.sender import Sender
 from trainables.value import ValueNet
+
+
+class Agents(nn.Module):
+    """Sender, receiver and value net, with the frozen f_R and the renderer beside them."""
+
+    def __init__(
+        self,
+        sender: Sender,
+        receiver: Receiver,
+        value: ValueNet,
+        renderer: Renderer,
+        embed: Callable[[torch.Tensor], torch.Tensor],
+    ):
+        super().__init__()
+        self.sender, self.receiver, self.value = sender, receiver, value
+        self.renderer = renderer
+        self.embed = embed  # canvas [B, 1, H, W] -> f_R trunk features [B, D] (frozen)
+
+    def view(self, feats: torch.Tensor) -> torch.Tensor:
+        """f_R's tail on trunk features: fresh dropout at every call in training [ref]."""
+        tail = getattr(self.embed, "tail", None)
+        return feats if tail is None else tail(feats, train=self.training)
+
+    @property
+    def fresh_views(self) -> bool:
+        """Each use of a feature draws its own dropout mask (so nothing can be reused)."""
+        tail = getattr(self.embed, "tail", None)
+        return self.training and tail is not None and (tail.p > 0 or tail.fc is not None)
 
 
 def to_tensor_images(images: np.ndarray, device: torch.device | str = "cpu") -> torch.Tensor:

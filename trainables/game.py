@@ -10,17 +10,14 @@ waiting at the last recorded step.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
 from torch import nn
 from torch.func import functional_call
 
-from trainables.receiver import Receiver
-from trainables.render import Renderer
-from trainables.sender import Sender, coord_planes, explore, sender_planes
-from trainables.value import ValueNet
+from trainables.agents import Agents
+from trainables.sender import coord_planes, explore, sender_planes
 
 
 @dataclass
@@ -84,34 +81,6 @@ class Rollout:
         """[B] bool: the receiver chose the target."""
         idx = self.done.float().argmax(1, keepdim=True)
         return self.chose & (self.actions.gather(1, idx)[:, 0] == self.target)
-
-
-class Agents(nn.Module):
-    """Sender, receiver and value net, with the frozen f_R and the renderer beside them."""
-
-    def __init__(
-        self,
-        sender: Sender,
-        receiver: Receiver,
-        value: ValueNet,
-        renderer: Renderer,
-        embed: Callable[[torch.Tensor], torch.Tensor],
-    ):
-        super().__init__()
-        self.sender, self.receiver, self.value = sender, receiver, value
-        self.renderer = renderer
-        self.embed = embed  # canvas [B, 1, H, W] -> f_R trunk features [B, D] (frozen)
-
-    def view(self, feats: torch.Tensor) -> torch.Tensor:
-        """f_R's tail on trunk features: fresh dropout at every call in training [ref]."""
-        tail = getattr(self.embed, "tail", None)
-        return feats if tail is None else tail(feats, train=self.training)
-
-    @property
-    def fresh_views(self) -> bool:
-        """Each use of a feature draws its own dropout mask (so nothing can be reused)."""
-        tail = getattr(self.embed, "tail", None)
-        return self.training and tail is not None and (tail.p > 0 or tail.fc is not None)
 
 
 def _frozen(module: nn.Module) -> dict[str, torch.Tensor]:

@@ -127,11 +127,6 @@ def test_canvas_features_with_the_real_backbone():
     assert f.shape[0] == 3 and f.ndim == 2 and np.isfinite(f).all()
 
 
-@pytest.mark.skipif(
-    importlib.util.find_spec("trainables.data") is None
-    or importlib.util.find_spec("trainables.words") is None,
-    reason="trainables.data / trainables.words not written yet",
-)
 def test_default_images_and_vectors_fit_together():
     images, labels, names = cv.dataset_images({"dataset": "emoji40", "canvas_size": 32}, {})
     assert images.dtype == np.uint8 and images.shape[1:] == (32, 32, 3)

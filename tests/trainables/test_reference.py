@@ -18,8 +18,9 @@ import math
 import pytest
 import torch
 
+from trainables.agents import Agents
 from trainables.config import make_config
-from trainables.game import Agents, Batch, Play, rollout
+from trainables.game import Batch, Play, rollout
 from trainables.receiver import Receiver
 from trainables.render import Renderer
 from trainables.sender import Sender

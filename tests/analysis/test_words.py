@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from analysis.words import word_vector, word_vectors, words_of
 from trainables.errors import UserError
-from trainables.words import word_vector, word_vectors, words_of
 
 
 def cos(a: np.ndarray, b: np.ndarray) -> float:
