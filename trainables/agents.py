@@ -132,10 +132,15 @@ def build_agents(
     backbone = backbone.to(memory_format=torch.channels_last)
     dim = backbone.feature_dim
     a = cfg.agent
+    value = ValueNet(dim, a.embed_dim)
+    if a.value_init == "zero":
+        with torch.no_grad():
+            value.mlp[-1].weight.zero_()
+            value.mlp[-1].bias.zero_()
     agents = Agents(
         make_sender(cfg),
         Receiver(dim, a.embed_dim, a.wait_bias, a.scale_logits),
-        ValueNet(dim, a.embed_dim),
+        value,
         make_renderer(cfg),
         Embed(backbone, autocast),
     )

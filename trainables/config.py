@@ -144,6 +144,14 @@ class AgentConfig:
     """How pretraining weights the canvas distances d_1..d_T of the T steps: ``mean`` (ours:
     every step's canvas alike) or ``discounted`` (Learning to Paint's return of the per-step
     improvements, discount 0.95, which puts 0.74 of the weight on the final canvas)."""
+    pretrain_lr: float = 1e-3
+    """Peak Adam lr of the sender's pretraining, on a cosine schedule to 0 over its iterations."""
+    pretrain_seed: int = 1234
+    """Seed of the sender's pretraining (its init, batches and flips; not the trial seed: one
+    sender serves every seed of a sweep)."""
+    value_init: str = "default"
+    """v_phi's output layer at init: 'default' [ref] (PyTorch's) or 'zero' (ours, an
+    experiment: v_phi = 0 at the start for every seed; docs/results.md)."""
 
 
 @dataclass(frozen=True)
@@ -340,6 +348,10 @@ def validate(cfg: TrialConfig) -> None:
     if cfg.agent.pretrain_weights not in ("mean", "discounted"):
         raise ConfigError(
             f"pretrain_weights {cfg.agent.pretrain_weights!r}: use mean or discounted")
+    if cfg.agent.value_init not in ("default", "zero"):
+        raise ConfigError(f"value_init {cfg.agent.value_init!r}: use default or zero")
+    if cfg.agent.pretrain_lr <= 0:
+        raise ConfigError(f"pretrain_lr must be positive, got {cfg.agent.pretrain_lr}")
     if cfg.agent.sender_norm not in ("batch", "group"):
         raise ConfigError(f"sender_norm {cfg.agent.sender_norm!r}: use batch or group")
     if cfg.agent.backbone_input not in ("raw_bgr", "imagenet"):

@@ -21,7 +21,7 @@ import torch
 import torch.nn.functional as F
 
 from trainables.agents import make_renderer, make_sender
-from trainables.config import TrialConfig
+from trainables.config import AgentConfig, TrialConfig
 from trainables.files import cache_dir, write_atomic
 from trainables.sender import coord_planes, sender_planes
 
@@ -38,16 +38,21 @@ KEY_FIELDS = (
     "pretrain_weights",
     "sketch",
 )
+LATER_KEY_FIELDS = ("pretrain_lr", "pretrain_seed")
+"""Fields that decide the sender too, keyed only where they differ from their defaults: a
+sender cached before they were fields keeps its key."""
 
 
 def sender_key(cfg: TrialConfig, ds) -> str:
     """Content key of a pretrained sender: the dataset's files and split, its sketches, the
     canvas and the sender's config (T is max_steps, so one-step shares complete's sender)."""
     flat = cfg.to_flat()
+    defaults = AgentConfig()
     content = {
         "dataset": ds.fingerprint,
         "sketch_source": ds.sketch_source,
         **{k: flat[k] for k in KEY_FIELDS},
+        **{k: flat[k] for k in LATER_KEY_FIELDS if flat[k] != getattr(defaults, k)},
     }
     blob = json.dumps(content, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
@@ -159,14 +164,15 @@ def pretrain(cfg: TrialConfig, dataset=None, progress: bool = False, device: str
     from trainables.data import load_dataset
 
     ds = dataset if dataset is not None else load_dataset(cfg.data, size=cfg.agent.canvas_size)
-    torch.manual_seed(1234)
-    gen = torch.Generator().manual_seed(1234)
+    torch.manual_seed(cfg.agent.pretrain_seed)
+    gen = torch.Generator().manual_seed(cfg.agent.pretrain_seed)
     sender, renderer = make_sender(cfg).to(device), make_renderer(cfg)
     train = _sketch_tensor(ds.seen, device)
     held = _sketch_tensor(ds.unseen_instance, device)
     steps = cfg.game.max_steps
     report = {"untrained": reconstruction(sender, renderer, held, steps)}
-    opt = torch.optim.Adam(sender.parameters(), lr=1e-3)
+    lr = cfg.agent.pretrain_lr
+    opt = torch.optim.Adam(sender.parameters(), lr=lr)
     n_it = cfg.agent.pretrain_iterations
     weights = step_weights(steps, cfg.agent.pretrain_weights)
     bar = _bar(n_it, progress)
@@ -176,7 +182,7 @@ def pretrain(cfg: TrialConfig, dataset=None, progress: bool = False, device: str
         flip = torch.rand(len(idx), generator=gen) < 0.5
         x = torch.where(flip[:, None, None, None], x.flip(-1), x)
         for g in opt.param_groups:
-            g["lr"] = 1e-3 * 0.5 * (1 + np.cos(np.pi * i / n_it))
+            g["lr"] = lr * 0.5 * (1 + np.cos(np.pi * i / n_it))
         canvases = draw(sender, renderer, x, steps, grad=True)
         targets = blurred_targets(x)
         loss = sum(w * draw_loss(c, targets) for w, c in zip(weights, canvases))

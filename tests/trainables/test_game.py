@@ -229,3 +229,17 @@ def test_test_games_follow_num_choices(toy_dataset):
     assert rows and all(len(r["context_classes"]) == 4 for r in rows)
     assert all(len(set(r["context_classes"])) == 4 for r in rows)  # four distinct classes
     assert all(len(p) == 5 for r in rows for p in r["probs"])  # pi_R over 4 images + wait
+
+
+def test_value_init_zero_starts_v_at_zero_for_every_input(toy_dataset):
+    """value_init: zero (an experiment of docs/results.md): v_phi = 0 before any update."""
+    zero, default = (Trial(_cfg(toy_dataset, value_init=v)) for v in ("zero", "default"))
+    for tr in (zero, default):
+        b = _batch(tr)
+        v = tr.agents.value(b.context_feats, b.sketch_feats, b.context_feats[:, 0],
+                            b.context_feats[:, 1])
+        assert v.shape == (8,)
+        if tr is zero:
+            assert torch.equal(v, torch.zeros(8))
+        else:
+            assert v.abs().max() > 0

@@ -37,3 +37,26 @@ def test_pretraining_improves_reconstruction(toy_dataset, weights, norm):
     # strokes only ever add white: the lines covered can only grow step by step
     assert all(b >= a for a, b in zip(steps, steps[1:]))
     assert steps[-1] == pytest.approx(after["recall"], abs=1e-4)
+
+
+def test_sender_key_takes_the_later_fields_only_off_their_defaults(toy_dataset):
+    """A sender cached before pretrain_lr / pretrain_seed were fields keeps its key (the key's
+    content then had only these); changing either gives another sender."""
+    import hashlib
+    import json
+
+    from trainables.data import load_dataset
+    from trainables.pretrain import KEY_FIELDS, sender_key
+
+    cfg = make_config("quick", **toy_overrides(toy_dataset))
+    ds = load_dataset(cfg.data, size=cfg.agent.canvas_size)
+    flat = cfg.to_flat()
+    before = {"dataset": ds.fingerprint, "sketch_source": ds.sketch_source,
+              **{k: flat[k] for k in KEY_FIELDS}}
+    old = hashlib.sha256(json.dumps(before, sort_keys=True).encode()).hexdigest()[:16]
+    assert sender_key(cfg, ds) == old
+    keys = {sender_key(make_config("quick", **toy_overrides(toy_dataset, **over)), ds)
+            for over in ({}, {"pretrain_lr": 3e-4}, {"pretrain_seed": 7})}
+    assert len(keys) == 3
+    with pytest.raises(ConfigError, match="pretrain_lr must be positive"):
+        make_config("quick", pretrain_lr=0)
