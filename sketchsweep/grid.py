@@ -27,7 +27,7 @@ from typing import Any
 import yaml
 
 from trainables import columns
-from trainables.config import SETTINGS, TrialConfig, coerce, field_names, make_config
+from trainables.config import SETTING_TABLE, TrialConfig, coerce, field_names, make_config
 from trainables.errors import UserError
 
 BUNDLED_DATASETS = ("emoji40",)
@@ -167,8 +167,10 @@ def parse(raw: Any, path: str = "<grid>") -> Grid:
             raise bad(f"{key} must be a non-empty string, got {g[key]!r}")
     settings = _list_of(g["settings"], "settings", path)
     for s in settings:
-        if s not in SETTINGS:
-            raise bad(f"settings: unknown setting {s!r}: valid settings are {', '.join(SETTINGS)}")
+        if s not in SETTING_TABLE:
+            raise bad(
+                f"settings: unknown setting {s!r}: valid settings are {', '.join(SETTING_TABLE)}"
+            )
     seeds = _list_of(g["seeds"], "seeds", path)
     for s in seeds:
         if isinstance(s, bool) or not isinstance(s, int) or s < 0:

@@ -42,6 +42,8 @@ SETTING_TABLE: dict[str, Setting] = {
     "cumulative": Setting(True, True, False, "reinforce_cumulative"),
 }
 SETTINGS = tuple(SETTING_TABLE)
+"""The settings as shipped (for messages); validation asks SETTING_TABLE itself, so a row added
+to the table is a setting like the others (tests/trainables/test_game.py adds one)."""
 
 
 class ConfigError(UserError):
@@ -324,8 +326,10 @@ def from_flat(flat: dict[str, Any]) -> TrialConfig:
 
 def validate(cfg: TrialConfig) -> None:
     g, o = cfg.game, cfg.optim
-    if g.setting not in SETTINGS:
-        raise ConfigError(f"unknown setting {g.setting!r}: use one of {', '.join(SETTINGS)}")
+    if g.setting not in SETTING_TABLE:
+        raise ConfigError(
+            f"unknown setting {g.setting!r}: use one of {', '.join(SETTING_TABLE)}"
+        )
     if not (isinstance(g.gamma, float) and math.isfinite(g.gamma) and 0 < g.gamma <= 1):
         raise ConfigError(f"gamma {g.gamma!r} is outside (0, 1]")
     for name in (

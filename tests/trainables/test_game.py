@@ -243,3 +243,23 @@ def test_value_init_zero_starts_v_at_zero_for_every_input(toy_dataset):
             assert torch.equal(v, torch.zeros(8))
         else:
             assert v.abs().max() > 0
+
+
+def test_a_new_setting_is_one_table_row(toy_dataset, monkeypatch):
+    """A throwaway row of SETTING_TABLE (complete's rules with a frozen sender and one step)
+    is a setting: the config accepts it and a trial plays it by the row's rules."""
+    from trainables import config
+
+    monkeypatch.setitem(
+        config.SETTING_TABLE, "one-step-fixed", config.Setting(False, True, True, "surrogate")
+    )
+    tr = Trial(_cfg(toy_dataset, setting="one-step-fixed"))
+    assert tr.cfg.steps == 1 and not tr.cfg.rules.sender_trained
+    sender = {k: v.clone() for k, v in tr.agents.sender.state_dict().items()}
+    before = {k: v.clone() for k, v in tr.agents.receiver.state_dict().items()}
+    row = tr.train_step()
+    assert math.isfinite(row["train_acc"]) and row["train_steps"] == 1.0, row
+    after = tr.agents.sender.state_dict()
+    assert all(torch.equal(sender[k], after[k]) for k in sender)  # frozen, as the row says
+    moved = tr.agents.receiver.state_dict()
+    assert any(not torch.equal(before[k], moved[k]) for k in before)
