@@ -19,9 +19,9 @@ import numpy as np
 import pyarrow as pa
 import torch
 
-from sketchsweep.bench import _sender_bytes
 from sketchsweep.cli import parse_sets
 from sketchsweep.storage import GAMES_SCHEMA, _parquet_bytes
+from trainables.bench.measure import sender_bytes
 from trainables.config import make_config
 from trainables.data import SPLITS, test_games
 from trainables.record import record_games
@@ -37,7 +37,7 @@ def main() -> None:
     args = p.parse_args()
     cfg = make_config(args.preset, **parse_sets(args.set))
     torch.set_num_threads(1)
-    sender = open(args.sender, "rb").read() if args.sender else _sender_bytes(cfg)
+    sender = open(args.sender, "rb").read() if args.sender else sender_bytes(cfg)
     trial = Trial(cfg, sender_init=sender)
     games = {s: test_games(trial.ds, s) for s in SPLITS}
     times: dict[str, list[float]] = {"test": [], "record_0": [], "record": []}

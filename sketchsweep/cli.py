@@ -242,7 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     # The commands of their own modules: an import error there is an error, not a hidden one.
     from analysis.cli import add_parser as add_analyze
-    from sketchsweep.bench import add_parser as add_bench
+    from sketchsweep.benchcmd import add_parser as add_bench
     from sketchsweep.datacmd import add_parsers as add_data
 
     add_data(sub)

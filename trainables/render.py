@@ -32,7 +32,7 @@ def bezier_points(strokes: torch.Tensor, samples: int) -> torch.Tensor:
     return (1 - s) ** 2 * p0 + 2 * (1 - s) * s * p1 + s**2 * p2
 
 
-def _arc_weights(points: torch.Tensor) -> torch.Tensor:
+def arc_weights(points: torch.Tensor) -> torch.Tensor:
     """points: [..., K, 2] in pixels -> trapezoid arc-length weight of each sample [..., K]."""
     seg = (points[..., 1:, :] - points[..., :-1, :]).pow(2).sum(-1).add(1e-8).sqrt()  # [..., K-1]
     pad = torch.zeros_like(seg[..., :1])
@@ -47,7 +47,7 @@ def density(strokes: torch.Tensor, size: int, sigma: float, samples: int) -> tor
     """strokes: [N, M, 6] -> summed density of each row's M strokes, [N, size, size]."""
     n, m, _ = strokes.shape
     pts = bezier_points(strokes, samples) * (size - 1)  # [N, M, K, 2] pixels
-    wgt = _arc_weights(pts) / (sigma * math.sqrt(2 * math.pi))  # [N, M, K]
+    wgt = arc_weights(pts) / (sigma * math.sqrt(2 * math.pi))  # [N, M, K]
     pts, wgt = pts.reshape(n, m * samples, 2), wgt.reshape(n, 1, m * samples)
     grid = torch.arange(size, device=strokes.device, dtype=strokes.dtype)[None, :, None]
     gx = _gauss(grid - pts[:, None, :, 0], sigma)  # [N, W, MK]

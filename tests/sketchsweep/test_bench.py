@@ -7,7 +7,8 @@ import contextlib
 import io
 import json
 
-from sketchsweep.bench import allpairs_stroke_maps, main
+from sketchsweep.benchcmd import main
+from trainables.bench import allpairs_stroke_maps
 
 # Dropout off: the two iterations draw their masks in a different order.
 TOY = ["canvas_size=32", "batch_size=4", "sender_width=8", "curve_samples=8", "feature_dropout=0"]

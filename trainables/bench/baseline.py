@@ -23,10 +23,10 @@ def allpairs_stroke_maps(strokes, size: int, sigma: float, samples: int):
     """
     import torch
 
-    from trainables.render import SATURATION, _arc_weights, bezier_points
+    from trainables.render import SATURATION, arc_weights, bezier_points
 
     pts = bezier_points(strokes, samples) * (size - 1)  # [N, K, 2]
-    wgt = _arc_weights(pts) / (sigma * math.sqrt(2 * math.pi))  # [N, K]
+    wgt = arc_weights(pts) / (sigma * math.sqrt(2 * math.pi))  # [N, K]
     grid = torch.arange(size, device=strokes.device, dtype=strokes.dtype)
     yy, xx = torch.meshgrid(grid, grid, indexing="ij")
     pix = torch.stack([xx, yy], -1).view(1, -1, 1, 2)  # [1, P, 1, 2]

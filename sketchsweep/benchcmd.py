@@ -1,0 +1,100 @@
+"""``sketchsweep bench``: the command line of the bench; what it measures and how is
+``trainables.bench`` (docs/benchmarks.md).
+
+torch is imported inside the functions: ``sketchsweep --help`` registers this parser and must
+stay fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from trainables.bench import SCALE_BATCHES, SCALE_CANVASES, bench, format_report
+
+
+def _ints(text: str, flag: str) -> list[int]:
+    from trainables.errors import UserError
+
+    try:
+        return [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise UserError(f"{flag} {text!r}: use comma-separated integers, e.g. 16,32") from None
+
+
+def add_parser(subparsers) -> None:
+    q = subparsers.add_parser(
+        "bench", help="time a training iteration, its split, and a straightforward version"
+    )
+    q.add_argument(
+        "--device",
+        choices=("auto", "cpu", "cuda"),
+        default="auto",
+        help="device (default: cuda if present)",
+    )
+    q.add_argument("--preset", default="quick", help="config preset (default quick)")
+    q.add_argument("--json", action="store_true", help="print one JSON object")
+    q.add_argument("--repeats", type=int, help="timed repeats (default 3 on CPU, 10 on CUDA)")
+    q.add_argument("--threads", type=int, help="torch CPU threads (default 1)")
+    q.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config field")
+    q.add_argument(
+        "--scale-batches",
+        default=SCALE_BATCHES,
+        help=f"batch sizes of the scaling table (default {SCALE_BATCHES}; '' = none)",
+    )
+    q.add_argument(
+        "--scale-canvases",
+        default=SCALE_CANVASES,
+        help=f"canvas sizes of the scaling table (default {SCALE_CANVASES})",
+    )
+    q.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import torch
+
+    from sketchsweep.cli import parse_sets
+    from trainables.config import make_config
+    from trainables.errors import UserError
+
+    sets = parse_sets(args.set)
+    if args.threads is not None and "threads" in sets:
+        raise UserError("--set threads=... and --threads both given: use one")
+    sets.setdefault("threads", args.threads or 1)
+    if args.device == "cuda" and not torch.cuda.is_available():
+        raise UserError("--device cuda: no CUDA device is visible here; use --device cpu")
+    sets.setdefault(
+        "device",
+        "cuda"
+        if args.device == "auto" and torch.cuda.is_available()
+        else ("cpu" if args.device == "auto" else args.device),
+    )
+    cfg = make_config(args.preset, **sets)
+    repeats = args.repeats or (10 if cfg.device == "cuda" else 3)
+    if repeats < 1:
+        raise UserError(f"--repeats {repeats}: use at least 1")
+    batches = _ints(args.scale_batches, "--scale-batches")
+    canvases = _ints(args.scale_canvases, "--scale-canvases")
+    threads = torch.get_num_threads()
+    torch.set_num_threads(cfg.threads)
+    try:
+        result = bench(cfg, args.preset, repeats, batches, canvases)
+    finally:
+        torch.set_num_threads(threads)  # main() runs in-process (tests)
+    print(json.dumps(result) if args.json else format_report(result), flush=True)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``sketchsweep bench`` in-process (tests): returns the exit code."""
+    from trainables.errors import UserError
+
+    parser = argparse.ArgumentParser(prog="sketchsweep")
+    add_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["bench", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return run(args)
+    except UserError as e:
+        print(f"error: {' '.join(str(e).split())}", file=sys.stderr)
+        return 2
