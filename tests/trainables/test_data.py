@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 import pytest
 
-from trainables import data
+from trainables import data, testgames
 from trainables.config import DataConfig
 from trainables.data import DataError, describe, load_dataset, sketch_of
 from trainables.data import test_games as make_games
@@ -265,9 +265,9 @@ def test_test_games_rules_cache_and_determinism(tmp_path, monkeypatch):
     g = make_games(ds, "seen")
     path = data.test_games_path(ds, "seen")
     assert path == tmp_path / "cache" / "testgames" / f"{ds.fingerprint}_seen.npz"
-    assert path.is_file() and not list(path.parent.glob("*.tmp"))
+    assert path.is_file() and not list(path.parent.glob("*.tmp*"))  # no temporary left
     # later calls read the file back instead of drawing again
-    monkeypatch.setattr(data, "_make_games", lambda *a: pytest.fail("games drawn twice"))
+    monkeypatch.setattr(testgames, "_make_games", lambda *a: pytest.fail("games drawn twice"))
     again = make_games(load_dataset(cfg(root), size=32), "seen")
     assert all(np.array_equal(g[k], again[k]) for k in g)
     monkeypatch.undo()
