@@ -80,42 +80,22 @@ def cmd_trial(args: argparse.Namespace) -> int:
 
 def run_one(cfg: Any, out: str) -> int:
     """Run (or resume from ``out``'s newest checkpoint) one trial without Ray."""
-    import json
-
     import torch
 
-    from sketchsweep.grid import check_batch, diff, trial_name
+    from sketchsweep.grid import check_batch, trial_name
     from sketchsweep.launch import check_storage
-    from sketchsweep.storage import first_unreadable, latest_checkpoint, resolve
+    from sketchsweep.runner import check_stored_config, run_stored
     from trainables.pretrain import pretrained_sender
-    from trainables.trainable import run_trial
 
     name = trial_name(cfg)
     check_batch(cfg)
     check_storage(out)
-    fs, root = resolve(out)
-    try:
-        with fs.open_input_stream(f"{root}/configs/{name}.json") as f:
-            old = json.loads(f.read())
-    except FileNotFoundError:
-        old = None
-    if old is not None and old != cfg.to_flat():
-        changes = "; ".join(diff(old, cfg.to_flat()))
-        raise UserError(
-            f"{out} holds trial {name} with another config ({changes}): "
-            "use another --out or the same options"
-        )
+    check_stored_config(out, cfg)  # before pretraining: a wrong --out costs nothing
     torch.set_num_threads(cfg.threads)
-    state = latest_checkpoint(out, name, before=first_unreadable(out, name))
     sender = pretrained_sender(cfg, progress=True)
     sink = _PrintingSink(out, name, cfg.optim.iterations)
-    print(
-        f"{name}: {'resuming' if state else 'starting'}, {cfg.optim.iterations} iterations "
-        f"into {out}",
-        flush=True,
-    )
     try:
-        summary = run_trial(cfg, sink, state=state, sender_init=sender)
+        summary = run_stored(cfg, out, sink, sender_init=sender, log=lambda m: print(m, flush=True))
     except RuntimeError as e:  # TrainingDiverged and friends: the results so far are kept
         print(f"error: {name} failed: {' '.join(str(e).split())}", file=sys.stderr)
         return 1

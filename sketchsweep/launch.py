@@ -21,7 +21,6 @@ import os
 import shutil
 import sys
 import tempfile
-import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -39,10 +38,10 @@ from sketchsweep.checks import (  # noqa: F401 (check_storage: also sketchsweep.
 from sketchsweep.grid import Grid, GridError, load, trial_name
 from sketchsweep.loggers import TUNE_LOGGERS, LoggedSink, check_loggers, tune_callbacks
 from sketchsweep.progress import flat_trial_name, resume_command, summarise
+from sketchsweep.runner import run_stored
 from sketchsweep.storage import (
+    KEEP_CHECKPOINTS,
     ParquetSink,
-    StorageWarning,
-    first_unreadable,
     join,
     resolve,
 )
@@ -58,8 +57,9 @@ TUNE_ENV = {
 }
 LOOPBACK = "127.0.0.1"
 LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
-STATE_FILE = "state.pt"
-STATE_META = "state.json"  # {"iteration": i, "sha256": ...} of STATE_FILE, to detect damage
+TUNE_MARKER = "checkpoint.json"
+"""What a Tune checkpoint holds: {"iteration": i, "sha256": ...} of the state stored in the
+experiment's checkpoints/ (sketchsweep.runner); Tune keeps its bookkeeping, not the state."""
 _ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -289,11 +289,10 @@ class TuneSink(ParquetSink):
         metrics["iteration"] = iteration
         metrics["start_iteration"] = self.start_iteration
         self.reported = metrics
+        super().checkpoint(state, iteration, last)  # the state: checkpoints/<trial>/ in storage
         meta = {"iteration": iteration, "sha256": hashlib.sha256(state).hexdigest()}
         with tempfile.TemporaryDirectory(prefix="sks-ckpt-") as d:
-            with open(os.path.join(d, STATE_FILE), "wb") as f:
-                f.write(state)
-            with open(os.path.join(d, STATE_META), "w") as f:
+            with open(os.path.join(d, TUNE_MARKER), "w") as f:
                 json.dump(meta, f)
             tune.report(metrics, checkpoint=tune.Checkpoint.from_directory(d))
 
@@ -306,64 +305,24 @@ def train_trial(
     run_trial: Callable | None = None,
     loggers: tuple[str, ...] = (),
 ) -> None:
-    """The Tune function trainable: one trial, resumed from Tune's checkpoint if any."""
+    """The Tune function trainable: one trial through ``runner.run_stored`` (resumed from the
+    experiment's own checkpoint, whatever Tune restored), its progress reported to Tune."""
     import torch
     from ray import tune
 
     from trainables.config import from_flat
 
-    if run_trial is None:
-        from trainables.trainable import run_trial
     cfg = from_flat(config["trial"])
     torch.set_num_threads(cfg.threads)
     name = trial_name(cfg)
-    state = None
-    ckpt = tune.get_checkpoint()
-    if ckpt is not None:
-        state = tune_state(ckpt.filesystem, ckpt.path, first_unreadable(exp_dir, name))
     sink = TuneSink(exp_dir, name, every_row=any(x in TUNE_LOGGERS for x in loggers))
     logged = LoggedSink(sink, loggers, join(exp_dir, name))
     try:
-        summary = run_trial(cfg, logged, state=state, sender_init=senders[sender_of[name]])
+        summary = run_stored(cfg, exp_dir, logged, senders[sender_of[name]], run_trial)
     finally:
         logged.close()
     final = {k: v for k, v in (summary or {}).items() if isinstance(v, (int, float, str, bool))}
     tune.report({**sink.reported, **final})
-
-
-def tune_state(fs: pafs.FileSystem, path: str, before: int | None = None) -> bytes | None:
-    """State bytes of the newest intact Tune checkpoint of a trial, from the one at ``path``
-    back through the older ``checkpoint_*`` beside it; None if none is intact.
-
-    A checkpoint whose state does not match its recorded sha256 (truncated, damaged) is
-    skipped with a warning, as is one at or after iteration ``before`` (a metrics part from
-    there on is unreadable: its rows are computed again)."""
-    parent, name = path.rstrip("/").rsplit("/", 1)
-    infos = fs.get_file_info(pafs.FileSelector(parent, allow_not_found=True))
-    dirs = sorted(
-        (i.base_name for i in infos if i.type == pafs.FileType.Directory),
-        reverse=True,
-    )
-    for d in [d for d in dirs if d.startswith("checkpoint_") and d <= name]:
-        try:
-            with fs.open_input_stream(f"{parent}/{d}/{STATE_META}") as f:
-                meta = json.loads(f.read())
-            with fs.open_input_stream(f"{parent}/{d}/{STATE_FILE}") as f:
-                data = f.read()
-        except (OSError, ValueError) as e:
-            msg = f"skipping unreadable checkpoint {parent}/{d}: {e}"
-            warnings.warn(msg, StorageWarning, stacklevel=2)
-            continue
-        if before is not None and meta["iteration"] >= before:
-            continue
-        if hashlib.sha256(data).hexdigest() == meta["sha256"]:
-            return data
-        warnings.warn(
-            f"skipping damaged checkpoint {parent}/{d} (checksum mismatch)",
-            StorageWarning,
-            stacklevel=2,
-        )
-    return None
 
 
 def _dirname(trial: Any) -> str:
@@ -419,7 +378,7 @@ def run_tuner(
                 name=grid.name,
                 storage_path=storage,
                 failure_config=tune.FailureConfig(max_failures=grid.max_failures),
-                checkpoint_config=tune.CheckpointConfig(num_to_keep=2),
+                checkpoint_config=tune.CheckpointConfig(num_to_keep=KEEP_CHECKPOINTS),
                 callbacks=[Progress(), *tune_callbacks(grid.loggers, grid.name, exp_dir)],
                 verbose=0,
             )

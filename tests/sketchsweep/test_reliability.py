@@ -7,17 +7,14 @@ Real trials of a toy dataset on local Ray (2 CPUs); the tests marked slow run wh
 from __future__ import annotations
 
 import functools
-import json
 import os
 import re
 import signal
 import sys
 import time
-import warnings
 from pathlib import Path
 
 import pandas as pd
-import pyarrow.fs as pafs
 import pytest
 import ray
 import ray.cloudpickle
@@ -118,8 +115,8 @@ def test_driver_killed_mid_sweep_is_resumed_bit_identically(
     written = len(read_parts(str(exp)))
     assert 0 < written < 2 * ITERS  # killed in the middle
 
-    # A crash can also leave the newest Tune checkpoint damaged: the resume falls back past it.
-    ckpts = sorted((exp / "complete_s0_g0.85").glob("checkpoint_*/state.pt"))
+    # A crash can also leave the newest checkpoint damaged: the resume falls back past it.
+    ckpts = sorted((exp / "checkpoints" / "complete_s0_g0.85").glob("state_*.pt"))
     if len(ckpts) >= 2:
         ckpts[-1].write_bytes(ckpts[-1].read_bytes()[:100])
     first_parts = {p: p.stat().st_ino for p in (exp / "metrics").glob("*__0000001-0000003.*")}
@@ -236,40 +233,6 @@ def test_killed_worker_is_retried_and_a_diverged_trial_fails_alone(
 
 
 # ------------------------------------------------------------------ 4. damaged files
-
-
-def _tune_checkpoint(trial_dir: Path, index: int, iteration: int, state: bytes) -> Path:
-    import hashlib
-
-    d = trial_dir / f"checkpoint_{index:06d}"
-    d.mkdir(parents=True)
-    (d / launch_mod.STATE_FILE).write_bytes(state)
-    meta = {"iteration": iteration, "sha256": hashlib.sha256(state).hexdigest()}
-    (d / launch_mod.STATE_META).write_text(json.dumps(meta))
-    return d
-
-
-def test_tune_checkpoint_fallback_past_damaged_ones(tmp_path):
-    fs = pafs.LocalFileSystem()
-    trial = tmp_path / "complete_s0_g0.85"
-    for i, it in enumerate((3, 6, 9)):
-        newest = _tune_checkpoint(trial, i, it, f"state{it}".encode())
-    assert launch_mod.tune_state(fs, str(newest)) == b"state9"
-    assert launch_mod.tune_state(fs, str(trial / "checkpoint_000001")) == b"state6"
-    (newest / "state.pt").write_bytes(b"sta")  # truncated
-    with pytest.warns(StorageWarning, match="damaged checkpoint .*checkpoint_000002"):
-        assert launch_mod.tune_state(fs, str(newest)) == b"state6"
-    (trial / "checkpoint_000001" / "state.json").write_text('{"iter')  # truncated metadata
-    with pytest.warns(StorageWarning) as caught:
-        assert launch_mod.tune_state(fs, str(newest)) == b"state3"
-    said = [str(w.message) for w in caught]
-    assert "damaged checkpoint" in said[0] and "checkpoint_000002" in said[0]
-    assert "unreadable checkpoint" in said[1] and "checkpoint_000001" in said[1]
-    # A damaged metrics part from iteration 4 on: resume from a checkpoint before it.
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", StorageWarning)
-        assert launch_mod.tune_state(fs, str(newest), before=4) == b"state3"
-        assert launch_mod.tune_state(fs, str(newest), before=3) is None  # from the start
 
 
 @pytest.mark.slow

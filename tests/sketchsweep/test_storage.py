@@ -182,6 +182,9 @@ def test_checkpoints_keep_two_and_fall_back_past_a_damaged_one(tmp_path):
     sink.checkpoint(b"state6 again", 6, {})  # the damaged twin goes
     assert latest_checkpoint(str(tmp_path), T) == b"state6 again"
     assert len(files(tmp_path, f"checkpoints/{T}")) == 2
+    # A damaged metrics part from iteration 5 on: resume from a checkpoint before it.
+    assert latest_checkpoint(str(tmp_path), T, before=5) == b"state4"
+    assert latest_checkpoint(str(tmp_path), T, before=4) is None  # from the start
 
 
 def test_uri_paths_use_the_same_code(tmp_path):
