@@ -87,6 +87,37 @@ def _frozen(module: nn.Module) -> dict[str, torch.Tensor]:
     return {k: v.detach() for k, v in module.named_parameters()}
 
 
+def decide(
+    logits: torch.Tensor,  # [B, M + 1] the receiver's, the wait last
+    ended: torch.Tensor,  # [B] bool: games already over
+    last: bool,
+    target: torch.Tensor,  # [B]
+    play: Play,
+    generator: torch.Generator | None = None,
+) -> tuple[torch.Tensor, ...]:
+    """The receiver's move at one step: pi_R (forced waits without early decision), its action
+    (sampled or greedy), and which games end now and with what reward (+1 right, -1 wrong, 0
+    for a wait; the timeout's reward is priced by the caller). Returns (probs [B, M + 1], act,
+    choose, done, reward), each [B]."""
+    m = logits.shape[-1] - 1
+    if not play.early_decision:
+        allowed = torch.ones(m + 1, dtype=torch.bool, device=logits.device)
+        if not last:
+            allowed[:m] = False  # a forced wait: pi_R = (0, .., 0, 1), no gradient
+        elif play.must_choose_last:
+            allowed[m] = False
+        logits = logits.masked_fill(~allowed, float("-inf"))
+    probs = torch.softmax(logits, -1)
+    if play.sample:
+        act = torch.multinomial(probs.detach(), 1, generator=generator)[:, 0]
+    else:
+        act = probs.detach().argmax(-1)
+    choose = act != m
+    done = ~ended & (choose | last)
+    reward = torch.where(done & choose, (act == target).float() * 2 - 1, 0.0)
+    return probs, act, choose, done, reward
+
+
 def rollout(
     agents: Agents, batch: Batch, play: Play, generator: torch.Generator | None = None,
     timeout_reward: float = 0.0,
@@ -132,21 +163,7 @@ def rollout(
         rec["kway"].append(logits[:, :m].detach().argmax(-1))
         rec["kall"].append(logits.detach().argmax(-1))
         last = t == steps - 1
-        if not play.early_decision:
-            allowed = torch.ones(m + 1, dtype=torch.bool, device=dev)
-            if not last:
-                allowed[:m] = False  # a forced wait: pi_R = (0, .., 0, 1), no gradient
-            elif play.must_choose_last:
-                allowed[m] = False
-            logits = logits.masked_fill(~allowed, float("-inf"))
-        probs = torch.softmax(logits, -1)
-        if play.sample:
-            act = torch.multinomial(probs.detach(), 1, generator=generator)[:, 0]
-        else:
-            act = probs.detach().argmax(-1)
-        choose = act != m
-        done = ~ended & (choose | last)
-        reward = torch.where(done & choose, (act == batch.target).float() * 2 - 1, 0.0)
+        probs, act, choose, done, reward = decide(logits, ended, last, batch.target, play, generator)
         rec["probs"].append(probs)
         rec["act"].append(act)
         rec["done"].append(done)

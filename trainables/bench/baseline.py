@@ -64,13 +64,17 @@ def _straightforward_rollout(trial, batch, ctx_img):
     import torch
     from torch.func import functional_call
 
-    from trainables.game import finish_rollout
+    from trainables.game import Play, decide, finish_rollout
     from trainables.render import composite
     from trainables.sender import coord_planes, explore, sender_planes
 
     a, cfg, dev = trial.agents, trial.cfg, trial.device
     r, steps, gen = a.renderer, cfg.steps, trial.play_gen
     rules = cfg.rules
+    play = Play(  # the receiver's move is the rollout's own (game.decide)
+        steps, early_decision=rules.early_decision,
+        must_choose_last=cfg.game.must_choose_last, sample=True,
+    )  # fmt: skip
     with_values = rules.learns_value
     b, m = ctx_img.shape[:2]
     size = batch.sketch.shape[-1]
@@ -102,18 +106,7 @@ def _straightforward_rollout(trial, batch, ctx_img):
         ctx_f = feats(ctx_img.flatten(0, 1)).view(b, m, -1)
         logits = a.receiver.logits(a.receiver.key(ctx_f), feats(canvas), feats(nxt, live=True))
         last = t == steps - 1
-        if not rules.early_decision:
-            allowed = torch.ones(m + 1, dtype=torch.bool, device=dev)
-            if not last:
-                allowed[:m] = False
-            elif cfg.game.must_choose_last:
-                allowed[m] = False
-            logits = logits.masked_fill(~allowed, float("-inf"))
-        probs = torch.softmax(logits, -1)
-        act = torch.multinomial(probs.detach(), 1, generator=gen)[:, 0]
-        choose = act != m
-        done = ~ended & (choose | last)
-        reward = torch.where(done & choose, (act == batch.target).float() * 2 - 1, 0.0)
+        probs, act, choose, done, reward = decide(logits, ended, last, batch.target, play, gen)
         rec["probs"].append(probs)
         rec["act"].append(act)
         rec["done"].append(done)
