@@ -257,8 +257,9 @@ def _finite(row: dict[str, Any]) -> dict[str, Any]:
 
 
 class TuneSink(ParquetSink):
-    """ParquetSink whose checkpoints go to Tune (state.pt in a checkpoint directory); each
-    report carries ``start_iteration``, where this run of the trial began (for its speed).
+    """ParquetSink whose checkpoints are also reported to Tune (a marker naming the iteration;
+    the state itself stays in the experiment's checkpoints/); each checkpoint's report carries
+    ``start_iteration``, where this run of the trial began (for its speed).
     With ``every_row`` (the driver's W&B or MLflow loggers are on), every metrics row is
     reported too, just before the checkpoint that follows it, so Tune's callbacks see each
     iteration; without it, only the checkpoints are."""
@@ -321,8 +322,7 @@ def train_trial(
         summary = run_stored(cfg, exp_dir, logged, senders[sender_of[name]], run_trial)
     finally:
         logged.close()
-    final = {k: v for k, v in (summary or {}).items() if isinstance(v, (int, float, str, bool))}
-    tune.report({**sink.reported, **final})
+    tune.report({**sink.reported, **_scalars(summary or {})})
 
 
 def _dirname(trial: Any) -> str:

@@ -33,8 +33,6 @@ from trainables.errors import UserError
 LOGGERS = ("tensorboard", "wandb", "mlflow")
 TUNE_LOGGERS = ("wandb", "mlflow")
 """The loggers that are Tune callbacks in the driver (the others run in the trials)."""
-EXTRA = {"wandb": "wandb", "mlflow": "mlflow"}
-"""The package each Tune logger needs, and the sketchsweep extra that installs it."""
 MLFLOW_PROBE_S = 5
 """How long the launch check waits for an MLflow server before it refuses the grid."""
 STRIPS = 3
@@ -44,14 +42,13 @@ STRIPS = 3
 def check_loggers(loggers: tuple[str, ...], storage: str, exp_dir: str = "") -> None:
     """A UserError naming the fix unless every logger can run with ``storage`` (the grid's;
     ``exp_dir``: the experiment's folder or URI in it)."""
-    for name in TUNE_LOGGERS:
+    for name in TUNE_LOGGERS:  # each is its package's name, and the extra that installs it
         if name in loggers:
             try:
-                __import__(EXTRA[name])
+                __import__(name)
             except ImportError:
                 raise UserError(
-                    f"loggers: {name} needs the {EXTRA[name]} package: "
-                    f"pip install 'sketchsweep[{name}]'"
+                    f"loggers: {name} needs the {name} package: pip install 'sketchsweep[{name}]'"
                 ) from None
     if "mlflow" in loggers:
         _check_mlflow(mlflow_uri(exp_dir or storage))
@@ -124,12 +121,12 @@ def tune_callbacks(loggers: tuple[str, ...], name: str, exp_dir: str) -> list:
     callbacks: list = []
     if "wandb" in loggers:
         os.environ.setdefault("WANDB_SILENT", "true")
-        os.environ["WANDB_MODE"] = wandb_mode()  # Tune's callback asks for a key unless offline
+        mode = os.environ["WANDB_MODE"] = wandb_mode()  # else Tune's callback asks for a key
         callbacks.append(
             _wandb_callback()(
                 project=os.environ.get("WANDB_PROJECT") or name,
                 dir=local_folder(exp_dir),
-                mode=wandb_mode(),
+                mode=mode,
                 excludes=["start_iteration"],
             )
         )

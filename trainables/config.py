@@ -42,8 +42,8 @@ SETTING_TABLE: dict[str, Setting] = {
     "cumulative": Setting(True, True, False, "reinforce_cumulative"),
 }
 SETTINGS = tuple(SETTING_TABLE)
-"""The settings as shipped (for messages); validation asks SETTING_TABLE itself, so a row added
-to the table is a setting like the others (tests/trainables/test_game.py adds one)."""
+"""The settings as shipped, in order; validation asks SETTING_TABLE itself, so a row added to
+the table is a setting like the others (tests/trainables/test_game.py adds one)."""
 
 
 class ConfigError(UserError):
