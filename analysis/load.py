@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import io
 import json
-import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,21 +20,19 @@ import pandas as pd
 import pyarrow.fs as pafs
 
 from sketchsweep.storage import join, list_dirs, list_files, read_bytes, read_parts, resolve
-from trainables.columns import METRIC_COLUMNS
+from trainables import columns
 from trainables.errors import UserError
 
-KEYS = {"trial": "str", "setting": "str", "seed": "int64", "gamma": "float64", "iteration": "int64"}
-METRIC_VALUES = list(METRIC_COLUMNS)
-METRICS_COLUMNS = {**KEYS, **dict.fromkeys(METRIC_VALUES, "float64")}
-EVALS_COLUMNS = {**KEYS, "split": "str", "acc": "float64", "steps": "float64", "games": "int64"}
-# lists and bytes: object columns
-GAMES_COLUMNS = {
-    **KEYS, "split": "str", "game": "int64", "label": "int64", "class_name": "str",
-    "target": "int64", "choice": "int64", "choice_step": "int64", "correct": "bool",
-    "canvases": "object", "probs": "object", "sketch": "object", "sender_image": "object",
-    "context": "object", "context_classes": "object",
-}  # fmt: skip
-_SKETCH = re.compile(r"^iter_(\d+)\.npz$")
+_PANDAS = {"str": "str", "int64": "int64", "float64": "float64", "bool": "bool"}  # else object
+
+
+def _dtypes(types: dict[str, str]) -> dict[str, str]:
+    return {name: _PANDAS.get(t, "object") for name, t in types.items()}
+
+
+METRICS_COLUMNS = _dtypes(columns.METRIC_TYPES)
+EVALS_COLUMNS = _dtypes(columns.EVAL_TYPES)
+GAMES_COLUMNS = _dtypes(columns.GAME_TYPES)
 
 
 class NoData(ValueError):
@@ -92,7 +89,7 @@ class Results:
     def sketch_points(self, trial: str) -> list[int]:
         """Iterations at which ``trial`` saved its final canvases, ascending."""
         names = list_files(self.fs, join(self.root, "sketches", trial))
-        return sorted(int(m.group(1)) for n in names if (m := _SKETCH.match(n)))
+        return sorted(int(m["it"]) for n in names if (m := columns.SKETCH_FILE.match(n)))
 
     def games(self, trial: str | None = None) -> pd.DataFrame:
         """The recorded games (docs/layout.md, games columns) of ``trial`` (default every
@@ -107,7 +104,7 @@ class Results:
 
         canvases uint8 [N, H, W], labels int64 [N], sender int64 [N], steps int64 [N],
         correct bool [N], class_names str [C], meta dict."""
-        file = join(self.root, "sketches", trial, f"iter_{iteration}.npz")
+        file = join(self.root, "sketches", trial, columns.sketch_file(iteration))
         try:
             data = read_bytes(self.fs, file)
             with np.load(io.BytesIO(data), allow_pickle=False) as z:

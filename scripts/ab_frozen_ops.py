@@ -1,16 +1,14 @@
-"""A/B: a quick train_step with and without frozen_ops (same states, alternating, 1 thread).
+"""A/B: a quick train_step with the config field frozen_ops on and off (alternating, 1 thread).
 
 Usage: python scripts/ab_frozen_ops.py [REPEATS]   (docs/benchmarks.md quotes its medians)
 """
 
-import contextlib
 import statistics
 import sys
 import time
 
 import torch
 
-import trainables.backbones as bb
 from trainables.config import make_config
 from trainables.data import load_dataset
 from trainables.trainable import Trial
@@ -18,15 +16,14 @@ from trainables.trainable import Trial
 torch.set_num_threads(1)
 ITERS = 8  # timed train steps per repeat and mode
 
-cfg = make_config("quick", setting="complete")
-ds = load_dataset(cfg.data, size=cfg.agent.canvas_size)
-real = bb.frozen_ops
+configs = {m: make_config("quick", setting="complete", frozen_ops=m == "frozen")
+           for m in ("frozen", "plain")}
+ds = load_dataset(configs["frozen"].data, size=configs["frozen"].agent.canvas_size)
 times = {"frozen": [], "plain": []}
 for rep in range(int(sys.argv[1]) if len(sys.argv) > 1 else 3):
     for mode in ("plain", "frozen"):
-        bb.frozen_ops = real if mode == "frozen" else contextlib.nullcontext
         torch.manual_seed(0)
-        t = Trial(cfg, dataset=ds)
+        t = Trial(configs[mode], dataset=ds)
         t.train_step()  # warm-up
         st = time.perf_counter()
         for _ in range(ITERS):

@@ -73,7 +73,7 @@ def launch(
 ) -> int:
     """Run (or resume) the grid in ``grid_path``; 0 if every trial finished, else 1.
 
-    ``_run_trial`` replaces trainables.trainable.run_trial (tests)."""
+    ``_run_trial`` replaces trainables.loop.run_trial (tests)."""
     grid = load(grid_path)
     trials = grid.trials()
     storage_arg, storage = storage, storage or grid.storage

@@ -51,7 +51,7 @@ def run_stored(
     """Run ``cfg`` into ``exp_dir`` through ``sink``, resumed from its stored checkpoint;
     returns the trial's summary. ``log`` gets one line saying whether it starts or resumes."""
     if run_trial is None:
-        from trainables.trainable import run_trial
+        from trainables.loop import run_trial
     check_stored_config(exp_dir, cfg)
     name = trial_name(cfg)
     state = resume_state(exp_dir, name)

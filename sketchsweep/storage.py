@@ -14,7 +14,6 @@ import io
 import json
 import math
 import os
-import re
 import warnings
 from typing import Any
 
@@ -24,53 +23,26 @@ import pyarrow.compute as pc
 import pyarrow.fs as pafs
 import pyarrow.parquet as pq
 
-from trainables.columns import GAME_COLUMNS, METRIC_COLUMNS
+from trainables import columns
 from trainables.files import write_atomic
 
-KEYS = [
-    ("trial", pa.string()),
-    ("setting", pa.string()),
-    ("seed", pa.int64()),
-    ("gamma", pa.float64()),
-    ("iteration", pa.int64()),
-]
-METRIC_VALUES = list(METRIC_COLUMNS)
-METRICS_SCHEMA = pa.schema(KEYS + [(n, pa.float64()) for n in METRIC_VALUES])
-EVALS_SCHEMA = pa.schema(
-    KEYS
-    + [
-        ("split", pa.string()),
-        ("acc", pa.float64()),
-        ("steps", pa.float64()),
-        ("games", pa.int64()),
-    ]
-)
-GAMES_SCHEMA = pa.schema(
-    KEYS
-    + [
-        ("split", pa.string()),
-        ("game", pa.int64()),
-        ("label", pa.int64()),
-        ("class_name", pa.string()),
-        ("target", pa.int64()),
-        ("choice", pa.int64()),
-        ("choice_step", pa.int64()),
-        ("correct", pa.bool_()),
-        ("canvases", pa.list_(pa.binary())),
-        ("probs", pa.list_(pa.list_(pa.float64()))),
-        ("sketch", pa.binary()),
-        ("sender_image", pa.binary()),
-        ("context", pa.list_(pa.binary())),
-        ("context_classes", pa.list_(pa.string())),
-    ]
-)
-assert tuple(GAMES_SCHEMA.names[len(KEYS) :]) == GAME_COLUMNS
+_ARROW = {
+    "str": pa.string(), "int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_(),
+    "bytes": pa.binary(), "list<bytes>": pa.list_(pa.binary()), "list<str>": pa.list_(pa.string()),
+    "list<list<float64>>": pa.list_(pa.list_(pa.float64())),
+}  # fmt: skip
+assert set(_ARROW) == set(columns.TYPES)
+
+
+def _schema(types: dict[str, str]) -> pa.Schema:
+    return pa.schema([(name, _ARROW[t]) for name, t in types.items()])
+
+
+METRICS_SCHEMA = _schema(columns.METRIC_TYPES)
+EVALS_SCHEMA = _schema(columns.EVAL_TYPES)
+GAMES_SCHEMA = _schema(columns.GAME_TYPES)
 KEEP_CHECKPOINTS = 2
 
-_PART = re.compile(r"^(?P<trial>.+)__(?P<first>\d+)-(?P<last>\d+)\.parquet$")
-_EVAL = re.compile(r"^(?P<trial>.+)__(?P<it>\d+)\.parquet$")
-_SKETCH = re.compile(r"^iter_(?P<it>\d+)\.npz$")
-_CKPT = re.compile(r"^state_(?P<it>\d+)_(?P<sha>[0-9a-f]{16})\.pt$")
 
 
 class StorageWarning(UserWarning):
@@ -164,11 +136,11 @@ class ParquetSink:
         self._truncate_metrics(iteration)
         for folder in ("evals", "games"):
             for name in _list(self.fs, self._path(folder)):
-                m = _EVAL.match(name)
+                m = columns.POINT_PART.match(name)
                 if m and m["trial"] == self.trial and int(m["it"]) > iteration:
                     _delete(self.fs, self._path(folder, name))
         for name in _list(self.fs, self._path("sketches", self.trial)):
-            m = _SKETCH.match(name)
+            m = columns.SKETCH_FILE.match(name)
             if m and int(m["it"]) > iteration:
                 _delete(self.fs, self._path("sketches", self.trial, name))
         self._clean_temporaries()
@@ -177,7 +149,7 @@ class ParquetSink:
 
     def _truncate_metrics(self, iteration: int) -> None:
         for name in _list(self.fs, self._path("metrics")):
-            m = _PART.match(name)
+            m = columns.METRICS_PART.match(name)
             if not m or m["trial"] != self.trial or int(m["last"]) <= iteration:
                 continue
             path = self._path("metrics", name)
@@ -213,7 +185,7 @@ class ParquetSink:
         if table.num_rows == 0:
             return
         its = table["iteration"].to_pylist()
-        name = f"{self.trial}__{min(its):07d}-{max(its):07d}.parquet"
+        name = columns.metrics_part(self.trial, min(its), max(its))
         write_atomic(self._path("metrics", name), _parquet_bytes(table), fs=self.fs)
 
     def metrics(self, rows: list[dict[str, Any]]) -> None:
@@ -228,13 +200,13 @@ class ParquetSink:
         for it in sorted({int(r["iteration"]) for r in rows}):
             part = [r for r in rows if int(r["iteration"]) == it]
             data = _parquet_bytes(_table(part, EVALS_SCHEMA, self.keys))
-            write_atomic(self._path("evals", f"{self.trial}__{it:07d}.parquet"), data, fs=self.fs)
+            write_atomic(self._path("evals", columns.point_part(self.trial, it)), data, fs=self.fs)
 
     def canvases(self, iteration: int, arrays: dict[str, np.ndarray]) -> None:
         """``sketches/<trial>/iter_<iteration>.npz`` (compressed)."""
         buf = io.BytesIO()
         np.savez_compressed(buf, **arrays)
-        path = self._path("sketches", self.trial, f"iter_{iteration}.npz")
+        path = self._path("sketches", self.trial, columns.sketch_file(iteration))
         write_atomic(path, buf.getvalue(), fs=self.fs)
 
     def games(self, iteration: int, rows: list[dict[str, Any]]) -> None:
@@ -243,15 +215,15 @@ class ParquetSink:
             return
         self._check_columns(rows, GAMES_SCHEMA)
         table = pa.Table.from_pylist([{**self.keys, **r} for r in rows], schema=GAMES_SCHEMA)
-        path = self._path("games", f"{self.trial}__{iteration:07d}.parquet")
+        path = self._path("games", columns.point_part(self.trial, iteration))
         write_atomic(path, _parquet_bytes(table), fs=self.fs)
 
     def checkpoint(self, state: bytes, iteration: int, last: dict[str, Any]) -> None:
         """``checkpoints/<trial>/state_<iteration>_<sha256[:16]>.pt``; the newest two are kept."""
         folder = self._path("checkpoints", self.trial)
-        new = f"state_{iteration:07d}_{_sha(state)}.pt"
+        new = columns.checkpoint_file(iteration, _sha(state))
         write_atomic(f"{folder}/{new}", state, fs=self.fs)
-        found = [(int(m["it"]), n) for n in _list(self.fs, folder) if (m := _CKPT.match(n))]
+        found = [(int(m["it"]), n) for n in _list(self.fs, folder) if (m := columns.CHECKPOINT_FILE.match(n))]
         # Anything at or after this iteration is from an abandoned future (or a damaged twin).
         stale = [n for it, n in found if it >= iteration and n != new]
         older = sorted((it, n) for it, n in found if it < iteration)
@@ -268,7 +240,7 @@ def latest_checkpoint(exp_dir: str, trial: str, before: int | None = None) -> by
     skipped with a warning and the one before it is used."""
     fs, root = resolve(exp_dir)
     folder = join(root, "checkpoints", trial)
-    found = [(int(m["it"]), n, m["sha"]) for n in _list(fs, folder) if (m := _CKPT.match(n))]
+    found = [(int(m["it"]), n, m["sha"]) for n in _list(fs, folder) if (m := columns.CHECKPOINT_FILE.match(n))]
     for it, name, sha in sorted(found, reverse=True):
         if before is not None and it >= before:
             continue
@@ -297,7 +269,7 @@ def first_unreadable(exp_dir: str, trial: str) -> int | None:
     parts = [
         (int(m["first"]), n)
         for n in _list(fs, join(root, "metrics"))
-        if (m := _PART.match(n)) and m["trial"] == trial
+        if (m := columns.METRICS_PART.match(n)) and m["trial"] == trial
     ]
     for first, name in sorted(parts):
         path = join(root, "metrics", name)

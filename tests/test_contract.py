@@ -5,6 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
+
 from sketchsweep import storage
 from trainables import columns
 
@@ -16,16 +18,51 @@ def _section(title: str) -> set[str]:
     return set(re.findall(r"`([a-z_0-9]+)`", body))
 
 
-def test_layout_lists_every_metric_column_and_no_other():
-    named = _section("metrics columns")
-    keys = {"trial", "setting", "seed", "gamma", "iteration"}
-    assert set(columns.METRIC_COLUMNS) <= named
-    assert {f.name for f in storage.METRICS_SCHEMA} == keys | set(columns.METRIC_COLUMNS)
+@pytest.mark.parametrize(
+    "section,types,schema",
+    [
+        ("metrics columns", columns.METRIC_TYPES, storage.METRICS_SCHEMA),
+        ("evals columns", columns.EVAL_TYPES, storage.EVALS_SCHEMA),
+        ("games columns", columns.GAME_TYPES, storage.GAMES_SCHEMA),
+    ],
+)
+def test_layout_storage_and_analysis_name_the_same_columns(section, types, schema):
+    """One list of columns per table (trainables.columns): docs/layout.md names each, storage
+    writes exactly them in that order, analysis reads exactly them."""
+    from analysis import load
+
+    assert set(types) <= _section(section)
+    assert schema.names == list(types)
+    read = {"metrics columns": load.METRICS_COLUMNS, "evals columns": load.EVALS_COLUMNS,
+            "games columns": load.GAMES_COLUMNS}[section]
+    assert list(read) == list(types)
+    assert set(types.values()) <= set(columns.TYPES)
 
 
-def test_layout_lists_every_game_column():
-    assert set(columns.GAME_COLUMNS) <= _section("games columns")
-    assert set(columns.GAME_COLUMNS) <= {f.name for f in storage.GAMES_SCHEMA}
+def test_layout_documents_the_key_types():
+    keys = LAYOUT.split("## metrics columns", 1)[1]
+    for name, kind in columns.KEY_TYPES.items():
+        assert f"`{name}` ({kind}" in keys
+
+
+@pytest.mark.parametrize(
+    "template,made,pattern,groups",
+    [
+        ("metrics/<trial>__<first>-<last>.parquet", columns.metrics_part("complete_s0_g0.85", 1, 50),
+         columns.METRICS_PART, {"trial": "complete_s0_g0.85", "first": "0000001", "last": "0000050"}),
+        ("evals/<trial>__<iteration>.parquet", columns.point_part("one-step_s2_g1", 600),
+         columns.POINT_PART, {"trial": "one-step_s2_g1", "it": "0000600"}),
+        ("sketches/<trial>/iter_<iteration>.npz", columns.sketch_file(500), columns.SKETCH_FILE,
+         {"it": "500"}),
+        ("checkpoints/<trial>/state_<iteration>_<sha256[:16]>.pt",
+         columns.checkpoint_file(25, "0123456789abcdef"), columns.CHECKPOINT_FILE,
+         {"it": "0000025", "sha": "0123456789abcdef"}),
+    ],
+)  # fmt: skip
+def test_each_file_name_is_made_and_matched_by_the_contract(template, made, pattern, groups):
+    assert f"`{template}`" in LAYOUT
+    m = pattern.match(made)
+    assert m and m.groupdict() == groups
 
 
 def test_one_trial_name_everywhere():

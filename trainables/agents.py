@@ -127,7 +127,7 @@ def build_agents(
     if backbone is None:
         a = cfg.agent
         backbone = load_backbone(a.backbone, a.backbone_weights, a.feature_dropout, a.backbone_input)
-    backbone = fold_batchnorm(backbone).to(device).eval()
+    backbone = fold_batchnorm(backbone).to(device).eval().use_frozen_ops(cfg.agent.frozen_ops)
     autocast = cfg.fast and device.type == "cuda"
     backbone = backbone.to(memory_format=torch.channels_last)
     dim = backbone.feature_dim

@@ -51,13 +51,14 @@ class FeatureTail(nn.Module):
         super().__init__()
         self.p = float(p)
         self.fc = fc
+        self.frozen_ops = True  # Backbone.use_frozen_ops
 
     def forward(self, x: torch.Tensor, train: bool = False) -> torch.Tensor:
         drop = train and self.p > 0
         if drop:
             x = F.dropout(x, self.p, True)
         if self.fc is not None:
-            if x.requires_grad:
+            if x.requires_grad and self.frozen_ops:
                 with frozen_ops():
                     x = torch.relu(self.fc(x))
             else:
@@ -99,6 +100,13 @@ class Backbone(nn.Module):
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1))
         self.requires_grad_(False)
         self.train(False)
+        self.use_frozen_ops(True)
+
+    def use_frozen_ops(self, on: bool) -> Backbone:
+        """Back-propagate to the input through ``frozen.frozen_ops`` (on) or plain autograd:
+        the same gradients; off stores every layer's input (config ``frozen_ops``)."""
+        self.frozen_ops = self.tail.frozen_ops = bool(on)
+        return self
 
     def train(self, mode: bool = True) -> Backbone:
         """Always eval: the backbone is frozen (``mode`` is ignored)."""
@@ -116,7 +124,7 @@ class Backbone(nn.Module):
             if x.shape[1] == 1:
                 x = x.expand(-1, 3, -1, -1)
             x = (x - self.mean.to(x.dtype)) / self.std.to(x.dtype)
-        if not (torch.is_grad_enabled() and x.requires_grad):
+        if not (torch.is_grad_enabled() and x.requires_grad and self.frozen_ops):
             return self.body(x)
         with frozen_ops():  # no conv inputs stored: 61 MB a step instead of 180 (lite0, 64 px)
             return self.body(x)

@@ -1,5 +1,9 @@
-"""The columns a trial reports (docs/layout.md): per iteration, and per recorded game; no torch
-import."""
+"""The results contract (docs/layout.md, checked by tests/test_contract.py): the test splits,
+the k of the probes, the trial name, every column and its type, and every file name of an
+experiment. sketchsweep.storage writes through it and analysis.load reads through it; no
+torch or pyarrow import."""
+
+import re
 
 SPLITS = ("seen", "unseen_instance", "unseen_class")
 """The three test sets (SPEC section 5), in this order everywhere."""
@@ -34,20 +38,58 @@ METRIC_COLUMNS = (
     "iter_time_s",
 )
 
-# games/: one row per (trial, iteration, split, game), after the key columns (trainables/record.py)
-GAME_COLUMNS = (
-    "split",
-    "game",
-    "label",
-    "class_name",
-    "target",
-    "choice",
-    "choice_step",
-    "correct",
-    "canvases",
-    "probs",
-    "sketch",
-    "sender_image",
-    "context",
-    "context_classes",
-)
+KEY_TYPES = {"trial": "str", "setting": "str", "seed": "int64", "gamma": "float64",
+             "iteration": "int64"}
+"""The key columns that open every row of metrics/, evals/ and games/, with their types."""
+
+METRIC_TYPES = {**KEY_TYPES, **dict.fromkeys(METRIC_COLUMNS, "float64")}
+"""metrics/: one row per (trial, iteration)."""
+
+EVAL_TYPES = {**KEY_TYPES, "split": "str", "acc": "float64", "steps": "float64", "games": "int64"}
+"""evals/: one row per (trial, evaluation point, split): the fixed test games."""
+
+GAME_TYPES = {
+    **KEY_TYPES, "split": "str", "game": "int64", "label": "int64", "class_name": "str",
+    "target": "int64", "choice": "int64", "choice_step": "int64", "correct": "bool",
+    "canvases": "list<bytes>", "probs": "list<list<float64>>", "sketch": "bytes",
+    "sender_image": "bytes", "context": "list<bytes>", "context_classes": "list<str>",
+}  # fmt: skip
+"""games/: one row per (trial, evaluation point, split, recorded game) (trainables/record.py);
+the images are PNG bytes."""
+
+GAME_COLUMNS = tuple(c for c in GAME_TYPES if c not in KEY_TYPES)
+"""What record.py fills in for each recorded game."""
+
+TYPES = ("str", "int64", "float64", "bool", "bytes", "list<bytes>", "list<str>",
+         "list<list<float64>>")
+"""Every type named above: storage maps each to an Arrow type, analysis to a pandas dtype."""
+
+
+# ----------------------------------------------------------------------------- file names
+# Each writer names its files with these functions and each reader matches them with the
+# patterns beside them (docs/layout.md).
+
+METRICS_PART = re.compile(r"^(?P<trial>.+)__(?P<first>\d+)-(?P<last>\d+)\.parquet$")
+POINT_PART = re.compile(r"^(?P<trial>.+)__(?P<it>\d+)\.parquet$")
+SKETCH_FILE = re.compile(r"^iter_(?P<it>\d+)\.npz$")
+CHECKPOINT_FILE = re.compile(r"^state_(?P<it>\d+)_(?P<sha>[0-9a-f]{16})\.pt$")
+
+
+def metrics_part(trial: str, first: int, last: int) -> str:
+    """``metrics/<trial>__<first>-<last>.parquet``: consecutive iterations (METRICS_PART)."""
+    return f"{trial}__{first:07d}-{last:07d}.parquet"
+
+
+def point_part(trial: str, iteration: int) -> str:
+    """``evals/`` and ``games/``: ``<trial>__<iteration>.parquet`` (POINT_PART)."""
+    return f"{trial}__{iteration:07d}.parquet"
+
+
+def sketch_file(iteration: int) -> str:
+    """``sketches/<trial>/iter_<iteration>.npz`` (SKETCH_FILE)."""
+    return f"iter_{iteration}.npz"
+
+
+def checkpoint_file(iteration: int, sha: str) -> str:
+    """``checkpoints/<trial>/state_<iteration>_<sha256[:16]>.pt`` (CHECKPOINT_FILE)."""
+    return f"state_{iteration:07d}_{sha}.pt"

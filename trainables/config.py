@@ -126,6 +126,10 @@ class AgentConfig:
     """Constant added to the receiver's wait logit (ours; 0 = SPEC and [ref]). Below 0 the
     untrained receiver prefers to choose; see docs/results.md for what that does under
     ``bootstrap_last``."""
+    frozen_ops: bool = True
+    """Back-propagate through f_R without storing its layers' inputs (trainables/frozen.py):
+    the same gradients bit for bit, a third of the memory (engineering, not science; false
+    only to measure what it saves: ``scripts/ab_frozen_ops.py``)."""
     sender_width: int = 64
     """Channels of the sender's first ResNet-18 stage (64 = ResNet-18)."""
     sender_noise: float = 0.0

@@ -1,8 +1,8 @@
 """One trial: Algorithm 1 with the three optimisers and schedules of SPEC section 3.
 
-``Trial`` holds the agents, the optimisers and every random stream; ``run_trial`` drives it,
-hands metrics, evaluations, canvases and checkpoints to a ``Sink`` (the launcher's storage),
-and resumes bit-for-bit from a checkpoint's bytes. Nothing here knows of files or Ray.
+``Trial`` holds the agents, the optimisers and every random stream, takes one training step,
+validates, plays the fixed test games and saves or restores its whole state as bytes.
+``loop.run_trial`` drives it. Nothing here knows of files or Ray.
 """
 
 from __future__ import annotations
@@ -10,32 +10,21 @@ from __future__ import annotations
 import io
 import math
 import time
-from typing import Any, Protocol
 
 import numpy as np
 import torch
 
 from trainables.agents import build_agents, features, to_tensor_images
-from trainables.columns import KSTEPS, METRIC_COLUMNS, SPLITS
+from trainables.columns import KSTEPS, SPLITS
 from trainables.columns import trial_name as _name
 from trainables.config import TrialConfig
 from trainables.game import Batch, Play, Rollout, rollout
-from trainables.record import record_games
 from trainables.surrogate import (
     WaitRule,
     reinforce_cumulative,
     reinforce_final,
     surrogate_losses,
 )
-
-
-class Sink(Protocol):
-    def start(self, iteration: int, config: dict) -> None: ...
-    def metrics(self, rows: list[dict]) -> None: ...
-    def evals(self, rows: list[dict]) -> None: ...
-    def canvases(self, iteration: int, arrays: dict[str, np.ndarray]) -> None: ...
-    def games(self, iteration: int, rows: list[dict]) -> None: ...
-    def checkpoint(self, state: bytes, iteration: int, last: dict) -> None: ...
 
 
 class TrainingDiverged(RuntimeError):
@@ -78,7 +67,12 @@ def lr_schedule(o, i: int) -> tuple[float, float]:
 class Trial:
     """Everything a trial needs to continue: weights, optimisers, schedules, RNGs, iteration."""
 
-    def __init__(self, cfg: TrialConfig, sender_init: bytes | None = None, dataset=None):
+    def __init__(
+        self, cfg: TrialConfig, sender_init: bytes | None = None, dataset=None, backbone=None
+    ):
+        """``sender_init``: the pretrained sender's bytes (None: pretrain or load the cached
+        one); ``dataset``: a loaded dataset (None: load cfg.data); ``backbone``: an f_R module
+        to use instead of loading cfg.agent.backbone (the bench's random weights)."""
         from trainables.data import load_dataset
 
         self.cfg = cfg
@@ -87,7 +81,7 @@ class Trial:
         self.ds = (
             dataset if dataset is not None else load_dataset(cfg.data, size=cfg.agent.canvas_size)
         )
-        self.agents = build_agents(cfg, self.device)
+        self.agents = build_agents(cfg, self.device, backbone)
         if sender_init is None:
             from trainables.pretrain import pretrained_sender
 
@@ -375,76 +369,3 @@ class Trial:
         if st.get("cuda_rng") is not None and self.device.type == "cuda":
             torch.cuda.set_rng_state(st["cuda_rng"])
         self.iteration = int(st["iteration"])
-
-
-
-
-def _ident(cfg: TrialConfig) -> dict[str, Any]:
-    return {
-        "trial": trial_name(cfg),
-        "setting": cfg.game.setting,
-        "seed": cfg.seed,
-        "gamma": cfg.game.gamma,
-    }
-
-
-def run_trial(
-    cfg: TrialConfig,
-    sink: Sink,
-    state: bytes | None = None,
-    sender_init: bytes | None = None,
-    dataset=None,
-) -> dict[str, float]:
-    """Train to ``cfg.optim.iterations``, resuming from ``state``; returns the last metrics."""
-    from trainables.data import test_games
-
-    if cfg.threads and resolve_device(cfg.device).type == "cpu":
-        torch.set_num_threads(cfg.threads)
-    trial = Trial(cfg, sender_init=sender_init, dataset=dataset)
-    if state is not None:
-        trial.load_bytes(state)
-    sink.start(trial.iteration, cfg.to_flat())
-    m = cfg.game.num_choices
-    games = {s: test_games(trial.ds, s, num_choices=m) for s in SPLITS}
-    ident = _ident(cfg)
-    last: dict[str, float] = {}
-    if trial.iteration == 0:
-        _evaluate(trial, games, sink, ident)
-    buffer: list[dict] = []
-    try:
-        while trial.iteration < cfg.optim.iterations:
-            row = dict.fromkeys(METRIC_COLUMNS, math.nan)
-            row.update(trial.train_step())
-            i = trial.iteration
-            if i % cfg.val_every == 0 or i == cfg.optim.iterations:
-                row.update(trial.validate())
-            buffer.append({**ident, "iteration": i, **row})
-            last.update({k: v for k, v in row.items() if not math.isnan(v)})
-            if i % cfg.test_every == 0 or i == cfg.optim.iterations:
-                last.update(_evaluate(trial, games, sink, ident))
-            if i % cfg.flush_every == 0 or i == cfg.optim.iterations:
-                sink.metrics(buffer)
-                buffer = []
-                sink.checkpoint(trial.state_bytes(), i, {"iteration": i, **last})
-    finally:
-        if buffer:  # keep the rows up to a failure
-            sink.metrics(buffer)
-    return {"iteration": trial.iteration, **last}
-
-
-def _evaluate(trial: Trial, games, sink: Sink, ident: dict) -> dict[str, float]:
-    rows, arrays = trial.test(games)
-    i = trial.iteration
-    sink.evals([{**ident, "iteration": i, **r} for r in rows])
-    meta = {
-        "dataset": trial.cfg.data.dataset,
-        **ident,
-        "iteration": i,
-        "canvas_size": trial.cfg.agent.canvas_size,
-        "backbone": trial.cfg.agent.backbone,
-    }
-    import json
-
-    sink.canvases(i, {**arrays, "meta": np.asarray(json.dumps(meta))})
-    sink.games(i, record_games(trial, games, {**ident, "iteration": i}))
-    return {f"test_{r['split']}_acc": r["acc"] for r in rows}

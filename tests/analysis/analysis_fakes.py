@@ -11,9 +11,9 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from analysis.load import EVALS_COLUMNS, METRIC_VALUES, METRICS_COLUMNS
+from analysis.load import EVALS_COLUMNS, METRICS_COLUMNS
 from sketchsweep.storage import GAMES_SCHEMA
-from trainables.columns import SPLITS
+from trainables.columns import METRIC_COLUMNS, SPLITS, metrics_part, point_part, sketch_file
 
 N_CLASSES, PER_CLASS, SIDE = 6, 6, 16
 CLASS_NAMES = [f"class{i}" for i in range(N_CLASSES)]
@@ -48,10 +48,10 @@ def metrics_rows(setting, seed, gamma, iterations, val_every) -> pd.DataFrame:
             "iteration": its,
         }
     )
-    for c in METRIC_VALUES:
+    for c in METRIC_COLUMNS:
         df[c] = 0.1 * seed + its / 100
     val = its % val_every == 0
-    for c in [c for c in METRIC_VALUES if c.startswith("val_")]:
+    for c in [c for c in METRIC_COLUMNS if c.startswith("val_")]:
         df[c] = np.where(val, [metric_value(setting, seed, gamma, i) for i in its], np.nan)
     df["val_steps"] = np.where(val, 1.0 + seed, np.nan)
     return df
@@ -80,7 +80,7 @@ def write_sketches(root: Path, setting, seed, gamma, iteration, rng) -> None:
         "backbone": "efficientnet_lite0",
     }
     np.savez(
-        folder / f"iter_{iteration}.npz",
+        folder / sketch_file(iteration),
         canvases=canvases_for(seed, iteration, rng),
         labels=labels,
         sender=np.arange(len(labels), dtype=np.int64),
@@ -127,7 +127,7 @@ def make_experiment(
                 write_parquet(
                     df,
                     METRICS_COLUMNS,
-                    root / "metrics" / f"{trial}__{first:07d}-{last:07d}.parquet",
+                    root / "metrics" / metrics_part(trial, first, last),
                 )
             for it in range(test_every, iterations + 1, test_every):
                 if evals:
@@ -144,7 +144,7 @@ def make_experiment(
                             "games": [300, 300, 100],
                         }
                     )
-                    write_parquet(df, EVALS_COLUMNS, root / "evals" / f"{trial}__{it}.parquet")
+                    write_parquet(df, EVALS_COLUMNS, root / "evals" / point_part(trial, it))
                 if sketches:
                     write_sketches(root, setting, seed, gamma, it, rng)
                 if games:
@@ -152,7 +152,7 @@ def make_experiment(
                     rows = game_rows(setting, seed, gamma, it, images=first)
                     (root / "games").mkdir(exist_ok=True)
                     table = pa.Table.from_pylist(rows, schema=GAMES_SCHEMA)
-                    pq.write_table(table, root / "games" / f"{trial}__{it:07d}.parquet")
+                    pq.write_table(table, root / "games" / point_part(trial, it))
     return root
 
 

@@ -8,6 +8,7 @@ from analysis_fakes import eval_acc
 
 from analysis.load import load
 from analysis.tables import cell, table1, to_markdown, write_csv
+from trainables.columns import point_part
 
 
 def test_table1_at_the_last_point(experiment):
@@ -26,7 +27,7 @@ def test_table1_at_the_last_point(experiment):
 
 
 def test_table1_at_excludes_trials_without_that_point(experiment):
-    (experiment / "evals" / "complete_s2_g0.85__20.parquet").unlink()
+    (experiment / "evals" / point_part("complete_s2_g0.85", 20)).unlink()
     evals = load(experiment).evals
     t = table1(evals, at=20)
     r = t[(t["label"] == "complete") & (t["split"] == "seen")].iloc[0]

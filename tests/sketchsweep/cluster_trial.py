@@ -23,7 +23,7 @@ def run_trial(cfg, sink, state=None, sender_init=None, dataset=None):
 
     import trainables.pretrain as pt
     from sketchsweep.grid import trial_name
-    from trainables.trainable import run_trial as real_run_trial
+    from trainables.loop import run_trial as real_run_trial
 
     name = trial_name(cfg)
     _record(

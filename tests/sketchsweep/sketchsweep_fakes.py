@@ -1,4 +1,4 @@
-"""A stand-in for trainables.trainable.run_trial: the Sink contract, no science, fast.
+"""A stand-in for trainables.loop.run_trial: the Sink contract, no science, fast.
 
 It writes one metrics row per iteration, an eval row set and a canvas file every ``test_every``
 iterations, and a checkpoint (its iteration as JSON) at every flush; with ``$FAKE_FAIL_DIR``

@@ -1,7 +1,7 @@
 """launch: the checks before any trial, Tune on local Ray, retries, resume, and a Ray head.
 
 The fake run_trial (sketchsweep_fakes) tests the launcher's mechanics in seconds; the slow
-tests run the real trainables.trainable.run_trial on a toy dataset.
+tests run the real trainables.loop.run_trial on a toy dataset.
 """
 
 from __future__ import annotations

@@ -163,9 +163,10 @@ def test_ctrl_c_ends_in_a_summary_and_a_relaunch_finishes(tmp_path, toy_dataset)
 
 
 def faulty_run_trial(cfg, sink, state=None, sender_init=None, dataset=None, *, plan, marker_dir):
-    """trainables.trainable.run_trial, with the fault ``plan[trial] = (what, iteration)``
+    """trainables.loop.run_trial, with the fault ``plan[trial] = (what, iteration)``
     injected in the worker: 'kill' SIGKILLs the worker process once (a marker file remembers
     it), 'nan' makes the actor loss NaN (every time: a real divergence repeats on resume)."""
+    from trainables import loop
     from trainables import trainable as tr
 
     what, at = plan.get(tr.trial_name(cfg), (None, 0))
@@ -186,7 +187,7 @@ def faulty_run_trial(cfg, sink, state=None, sender_init=None, dataset=None, *, p
     if what == "nan":
         tr.Trial.losses = nan_losses
     try:
-        return tr.run_trial(cfg, sink, state=state, sender_init=sender_init, dataset=dataset)
+        return loop.run_trial(cfg, sink, state=state, sender_init=sender_init, dataset=dataset)
     finally:
         tr.Trial.train_step, tr.Trial.losses = step, losses
 

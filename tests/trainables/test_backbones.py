@@ -132,8 +132,9 @@ def _saved_bytes(fn, net) -> int:
 # conv's input and each pool's input and indices. Ours: the ReLU inputs and pool indices.
 @pytest.mark.parametrize("name,size,frac", [("efficientnet_lite0", 64, 0.4), ("vgg16", 32, 0.95)])
 def test_frozen_backward_stores_less_and_gives_the_same_gradients(name, size, frac):
-    """Backbone.forward runs under frozen_ops: the input gradient, bit for bit, for far less
-    (BatchNorm folded first, as build_agents does)."""
+    """Backbone.forward under frozen_ops (config ``frozen_ops: true``) against plain autograd
+    (false): the input gradient, bit for bit, for far less (BatchNorm folded first, as
+    build_agents does)."""
     from trainables.agents import fold_batchnorm
     from trainables.backbones import random_backbone
 
@@ -141,13 +142,11 @@ def test_frozen_backward_stores_less_and_gives_the_same_gradients(name, size, fr
     net = fold_batchnorm(random_backbone(name)).eval()
     x0 = torch.rand(2, 1, size, size)
 
-    def plain(x):  # what Backbone.forward does, without frozen_ops
-        return net.body((x.expand(-1, 3, -1, -1) - net.mean) / net.std)
-
     runs = {}
-    for key, fn in (("plain", plain), ("frozen", net)):
+    for key in ("plain", "frozen"):
+        net.use_frozen_ops(key == "frozen")  # the config field frozen_ops
         x = x0.clone().requires_grad_(True)
-        saved, out = _saved_bytes(lambda x=x, fn=fn: fn(x), net)
+        saved, out = _saved_bytes(lambda x=x: net(x), net)
         out.square().sum().backward()
         runs[key] = (saved, out.detach(), x.grad)
     assert torch.equal(runs["plain"][1], runs["frozen"][1])

@@ -11,6 +11,7 @@ from toydata import toy_overrides
 
 from trainables import trainable as tr
 from trainables.config import make_config
+from trainables.loop import run_trial
 
 
 class RecordingSink:
@@ -54,7 +55,7 @@ def test_nan_loss_names_iteration_and_tensor_and_keeps_the_rows(cfg, monkeypatch
         match=r"^value_loss is nan at iteration 5 "
         r"\(complete_s0_g0\.85\): lower lr",
     ):
-        tr.run_trial(cfg, sink)
+        run_trial(cfg, sink)
     assert [r["iteration"] for r in sink.rows] == [1, 2, 3, 4]  # 4: flushed on the way out
     assert sink.checkpoints == [3]
     assert all(math.isfinite(r["value_loss"]) for r in sink.rows)
@@ -78,7 +79,7 @@ def test_huge_lr_diverges_at_once_with_a_named_tensor(cfg):
     cfg = make_config("quick", **{**cfg.to_flat(), "lr": 1e30, "warmup": 0})
     sink = RecordingSink()
     with pytest.raises(tr.TrainingDiverged) as info:
-        tr.run_trial(cfg, sink)
+        run_trial(cfg, sink)
     msg = str(info.value)
     named = ("actor_loss is ", "value_loss is ", "gradient of ", "receiver probabilities ")
     assert msg.startswith(named), msg

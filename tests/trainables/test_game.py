@@ -5,7 +5,8 @@ import torch
 from toydata import toy_overrides
 
 from trainables.config import make_config
-from trainables.trainable import Trial, run_trial
+from trainables.loop import run_trial
+from trainables.trainable import Trial
 
 
 class MemorySink:
@@ -43,6 +44,20 @@ def trials(toy_dataset):
 
 def _batch(trial):
     return trial._batch("seen", 8, torch.Generator().manual_seed(0))
+
+
+def test_frozen_ops_off_trains_the_same_weights(toy_dataset):
+    """``frozen_ops: false`` (plain autograd through f_R) reaches the backbone and gives the
+    same training steps bit for bit: it changes memory, not results."""
+    states = {}
+    for on in (True, False):
+        trial = Trial(_cfg(toy_dataset, setting="complete", frozen_ops=on))
+        assert trial.agents.backbone.frozen_ops is on and trial.agents.backbone.tail.frozen_ops is on
+        out = [trial.train_step() for _ in range(2)]
+        states[on] = ([o["actor_loss"] for o in out], trial.agents.sender.state_dict())
+    assert states[True][0] == states[False][0]
+    for k, v in states[True][1].items():
+        assert torch.equal(v, states[False][1][k]), k
 
 
 def test_max_step_never_decides_before_the_last_step(trials):

@@ -61,18 +61,12 @@ def _load_backbone(cfg, notes: list[str]):
 
 
 def _make_trial(cfg, backbone, dataset=None):
-    """A Trial with a fresh sender and a copy of ``backbone`` (build_agents loads it)."""
-    import trainables.backbones as backbones
+    """A Trial with a fresh sender and a copy of ``backbone``."""
     from trainables.data import load_dataset
     from trainables.trainable import Trial
 
     ds = dataset or load_dataset(cfg.data, size=cfg.agent.canvas_size)
-    saved = backbones.load_backbone
-    backbones.load_backbone = lambda *args, **kwargs: copy.deepcopy(backbone)
-    try:
-        return Trial(cfg, sender_init=sender_bytes(cfg), dataset=ds)
-    finally:
-        backbones.load_backbone = saved
+    return Trial(cfg, sender_init=sender_bytes(cfg), dataset=ds, backbone=copy.deepcopy(backbone))
 
 
 def _time_steps(trial, repeats: int) -> tuple[list[tuple], list[float], list[dict], list[int]]:

@@ -1,0 +1,99 @@
+"""Run one trial to its last iteration: Algorithm 1's outer loop of SPEC section 3.
+
+``run_trial`` drives a ``Trial`` (trainable.py): it trains, validates, plays the fixed test
+games, and hands metrics, evaluations, canvases, recorded games and checkpoints to a ``Sink``
+(the launcher's storage); it resumes bit-for-bit from a checkpoint's bytes. Nothing here knows
+of files or Ray.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+
+from trainables.columns import METRIC_COLUMNS, SPLITS
+from trainables.config import TrialConfig
+from trainables.record import record_games
+from trainables.trainable import Trial, resolve_device, trial_name
+
+
+class Sink(Protocol):
+    def start(self, iteration: int, config: dict) -> None: ...
+    def metrics(self, rows: list[dict]) -> None: ...
+    def evals(self, rows: list[dict]) -> None: ...
+    def canvases(self, iteration: int, arrays: dict[str, np.ndarray]) -> None: ...
+    def games(self, iteration: int, rows: list[dict]) -> None: ...
+    def checkpoint(self, state: bytes, iteration: int, last: dict) -> None: ...
+
+
+def _ident(cfg: TrialConfig) -> dict[str, Any]:
+    return {
+        "trial": trial_name(cfg),
+        "setting": cfg.game.setting,
+        "seed": cfg.seed,
+        "gamma": cfg.game.gamma,
+    }
+
+
+def run_trial(
+    cfg: TrialConfig,
+    sink: Sink,
+    state: bytes | None = None,
+    sender_init: bytes | None = None,
+    dataset=None,
+) -> dict[str, float]:
+    """Train to ``cfg.optim.iterations``, resuming from ``state``; returns the last metrics."""
+    from trainables.data import test_games
+
+    if cfg.threads and resolve_device(cfg.device).type == "cpu":
+        torch.set_num_threads(cfg.threads)
+    trial = Trial(cfg, sender_init=sender_init, dataset=dataset)
+    if state is not None:
+        trial.load_bytes(state)
+    sink.start(trial.iteration, cfg.to_flat())
+    m = cfg.game.num_choices
+    games = {s: test_games(trial.ds, s, num_choices=m) for s in SPLITS}
+    ident = _ident(cfg)
+    last: dict[str, float] = {}
+    if trial.iteration == 0:
+        _evaluate(trial, games, sink, ident)
+    buffer: list[dict] = []
+    try:
+        while trial.iteration < cfg.optim.iterations:
+            row = dict.fromkeys(METRIC_COLUMNS, math.nan)
+            row.update(trial.train_step())
+            i = trial.iteration
+            if i % cfg.val_every == 0 or i == cfg.optim.iterations:
+                row.update(trial.validate())
+            buffer.append({**ident, "iteration": i, **row})
+            last.update({k: v for k, v in row.items() if not math.isnan(v)})
+            if i % cfg.test_every == 0 or i == cfg.optim.iterations:
+                last.update(_evaluate(trial, games, sink, ident))
+            if i % cfg.flush_every == 0 or i == cfg.optim.iterations:
+                sink.metrics(buffer)
+                buffer = []
+                sink.checkpoint(trial.state_bytes(), i, {"iteration": i, **last})
+    finally:
+        if buffer:  # keep the rows up to a failure
+            sink.metrics(buffer)
+    return {"iteration": trial.iteration, **last}
+
+
+def _evaluate(trial: Trial, games, sink: Sink, ident: dict) -> dict[str, float]:
+    rows, arrays = trial.test(games)
+    i = trial.iteration
+    sink.evals([{**ident, "iteration": i, **r} for r in rows])
+    meta = {
+        "dataset": trial.cfg.data.dataset,
+        **ident,
+        "iteration": i,
+        "canvas_size": trial.cfg.agent.canvas_size,
+        "backbone": trial.cfg.agent.backbone,
+    }
+    sink.canvases(i, {**arrays, "meta": np.asarray(json.dumps(meta))})
+    sink.games(i, record_games(trial, games, {**ident, "iteration": i}))
+    return {f"test_{r['split']}_acc": r["acc"] for r in rows}
