@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from analysis.curves import save_figure  # noqa: E402
 from analysis.load import NoData, Results  # noqa: E402
 
 
@@ -23,14 +24,6 @@ def one_thread():
     from threadpoolctl import threadpool_limits
 
     return threadpool_limits(limits=1)
-
-
-def _save(fig, out_png: str | Path) -> Path:
-    out_png = Path(out_png)
-    out_png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_png, dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    return out_png
 
 
 def plot_symbolicity(df: pd.DataFrame, out_png: str | Path, chance: float | None = None) -> Path:
@@ -52,7 +45,7 @@ def plot_symbolicity(df: pd.DataFrame, out_png: str | Path, chance: float | None
         ax.legend(fontsize=8)
     ax.set(ylabel="linear-probe test accuracy", ylim=(0, 1), title="symbolicity")
     ax.grid(axis="y", alpha=0.3)
-    return _save(fig, out_png)
+    return save_figure(fig, out_png)
 
 
 def tsne_plot(
@@ -87,7 +80,7 @@ def tsne_plot(
         name = class_names[c] if c < len(class_names) else str(c)
         ax.annotate(name, np.median(p, axis=0), fontsize=7, color=col, ha="center")
     ax.set(title=title, xticks=[], yticks=[])
-    return _save(fig, out_png)
+    return save_figure(fig, out_png)
 
 
 def _columns(points: list[int], most: int) -> list[int]:
@@ -144,4 +137,4 @@ def evolution_grid(
             if r == 0:
                 ax.set_title(str(it), fontsize=7)
     fig.suptitle(f"{trial}: final canvases over iterations", fontsize=9)
-    return _save(fig, out_png)
+    return save_figure(fig, out_png)

@@ -20,6 +20,7 @@ YLABELS = {
     "val_steps": "average steps",
     "train_acc": "training accuracy",
     "train_steps": "training steps",
+    "val_wait_first": "pi_R(wait) at step 1",
 }
 KSTEPS = tuple(f"val_acc_{k}" for k in columns.KSTEPS)
 
@@ -31,7 +32,8 @@ def _band(ax, agg: pd.DataFrame, name: str) -> None:
     ax.fill_between(x, m - sd, m + sd, color=line.get_color(), alpha=0.2, lw=0)
 
 
-def _save(fig, out_png: str | Path) -> Path:
+def save_figure(fig, out_png: str | Path) -> Path:
+    """Write ``fig`` to ``out_png`` (its folder made) at 120 dpi and close it."""
     out_png = Path(out_png)
     out_png.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out_png, dpi=120, bbox_inches="tight")
@@ -66,7 +68,7 @@ def plot_curves(
     )
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, out_png)
+    return save_figure(fig, out_png)
 
 
 def plot_steps(metrics: pd.DataFrame, out_png: str | Path, smooth: int = 1) -> Path:
@@ -107,4 +109,4 @@ def plot_kstep(
     )
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, out_png)
+    return save_figure(fig, out_png)

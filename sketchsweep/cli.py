@@ -222,11 +222,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     # The commands of their own modules: an import error there is an error, not a hidden one.
     from analysis.cli import add_parser as add_analyze
+    from analysis.compare import add_parser as add_compare
     from sketchsweep.benchcmd import add_parser as add_bench
     from sketchsweep.datacmd import add_parsers as add_data
 
     add_data(sub)
     add_analyze(sub)
+    add_compare(sub)
     add_bench(sub)
     return p
 
