@@ -22,7 +22,7 @@ YLABELS = {
     "train_steps": "training steps",
     "val_wait_first": "pi_R(wait) at step 1",
 }
-KSTEPS = tuple(f"val_acc_{k}" for k in columns.KSTEPS)
+KSTEP_COLUMNS = tuple(f"val_acc_{k}" for k in columns.KSTEPS)
 
 
 def _band(ax, agg: pd.DataFrame, name: str) -> None:
@@ -94,7 +94,7 @@ def plot_kstep(
     d = d[d["gamma"] == gamma]
     fig, ax = plt.subplots(figsize=(6, 4))
     drawn = 0
-    for col in KSTEPS:
+    for col in KSTEP_COLUMNS:
         agg = over_seeds(d, col, smooth=smooth)
         if not agg.empty:
             _band(ax, agg, f"{col.rsplit('_', 1)[1]}-step")

@@ -82,12 +82,12 @@ def run_one(cfg: Any, out: str) -> int:
     """Run (or resume from ``out``'s newest checkpoint) one trial without Ray."""
     import torch
 
-    from sketchsweep.grid import check_batch, trial_name
+    from sketchsweep.grid import check_batch
     from sketchsweep.launch import check_storage
     from sketchsweep.runner import check_stored_config, run_stored
     from trainables.pretrain import pretrained_sender
 
-    name = trial_name(cfg)
+    name = cfg.name
     check_batch(cfg)
     check_storage(out)
     check_stored_config(out, cfg)  # before pretraining: a wrong --out costs nothing

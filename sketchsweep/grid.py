@@ -26,7 +26,6 @@ from typing import Any
 
 import yaml
 
-from trainables import columns
 from trainables.config import SETTING_TABLE, TrialConfig, coerce, field_names, make_config
 from trainables.errors import UserError
 
@@ -209,16 +208,11 @@ def parse(raw: Any, path: str = "<grid>") -> Grid:
         check_batch(trials[0])  # every trial has the same data and batch fields
     except UserError as e:
         raise bad(f"overrides: {e}") from None
-    names = [trial_name(c) for c in trials]
+    names = [c.name for c in trials]
     dupes = sorted({n for n in names if names.count(n) > 1})
     if dupes:
         raise bad(f"gammas: trial names collide ({', '.join(dupes)}): use distinct gammas")
     return grid
-
-
-def trial_name(cfg: TrialConfig) -> str:
-    """The trial's name (docs/layout.md, trainables.columns.trial_name)."""
-    return columns.trial_name(cfg.game.setting, cfg.seed, cfg.game.gamma)
 
 
 def check_batch(cfg: TrialConfig) -> None:

@@ -7,7 +7,7 @@ node. A local instance listens on loopback only. Senders are pretrained once per
 in the driver and handed to trials as bytes. Each trial writes its results through a
 ParquetSink and reports to Tune only at checkpoints. Relaunching restores the Tune experiment:
 finished trials are not rerun, unfinished and failed ones continue from their last checkpoint
-(docs/failures.md).
+(README, "What happens when things fail").
 """
 
 from __future__ import annotations
@@ -35,9 +35,9 @@ from sketchsweep.checks import (  # noqa: F401 (check_storage: also sketchsweep.
     cluster_resources,
     local_resources,
 )
-from sketchsweep.grid import Grid, GridError, load, trial_name
+from sketchsweep.grid import Grid, GridError, load
 from sketchsweep.loggers import TUNE_LOGGERS, LoggedSink, check_loggers, tune_callbacks
-from sketchsweep.progress import flat_trial_name, resume_command, summarise
+from sketchsweep.progress import resume_command, summarise
 from sketchsweep.runner import run_stored
 from sketchsweep.storage import (
     KEEP_CHECKPOINTS,
@@ -45,6 +45,7 @@ from sketchsweep.storage import (
     join,
     resolve,
 )
+from trainables.columns import flat_trial_name
 from trainables.errors import UserError
 from trainables.files import write_atomic
 
@@ -139,7 +140,7 @@ def print_trials(grid: Grid, trials: list) -> None:
     print(f"  {'trial':<28} {'setting':<13} {'seed':>4} {'gamma':>6} {'iterations':>10}")
     for c in trials:
         print(
-            f"  {trial_name(c):<28} {c.game.setting:<13} {c.seed:>4} {c.game.gamma:>6g} "
+            f"  {c.name:<28} {c.game.setting:<13} {c.seed:>4} {c.game.gamma:>6g} "
             f"{c.optim.iterations:>10}"
         )
 
@@ -238,7 +239,7 @@ def pretrain(trials: list) -> tuple[dict[str, bytes], dict[str, str]]:
             )
             by_key[key] = hashlib.sha256(data).hexdigest()
             senders.setdefault(by_key[key], data)
-        sender_of[trial_name(cfg)] = by_key[key]
+        sender_of[cfg.name] = by_key[key]
     return senders, sender_of
 
 
@@ -315,7 +316,7 @@ def train_trial(
 
     cfg = from_flat(config["trial"])
     torch.set_num_threads(cfg.threads)
-    name = trial_name(cfg)
+    name = cfg.name
     sink = TuneSink(exp_dir, name, every_row=any(x in TUNE_LOGGERS for x in loggers))
     logged = LoggedSink(sink, loggers, join(exp_dir, name))
     try:

@@ -17,12 +17,7 @@ from typing import Any
 
 from ray import tune
 
-from trainables.columns import trial_name
-
-
-def flat_trial_name(flat: dict[str, Any]) -> str:
-    """The trial name (docs/layout.md) from a flat config."""
-    return trial_name(flat["setting"], flat["seed"], flat["gamma"])
+from trainables.columns import flat_trial_name
 
 
 def _fmt(v: Any, spec: str) -> str:

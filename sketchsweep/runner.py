@@ -12,14 +12,14 @@ import json
 from collections.abc import Callable
 from typing import Any
 
-from sketchsweep.grid import diff, trial_name
+from sketchsweep.grid import diff
 from sketchsweep.storage import first_unreadable, latest_checkpoint, resolve
 from trainables.errors import UserError
 
 
 def check_stored_config(exp_dir: str, cfg: Any) -> None:
     """A UserError naming the changes if ``exp_dir`` holds this trial with another config."""
-    name = trial_name(cfg)
+    name = cfg.name
     fs, root = resolve(exp_dir)
     try:
         with fs.open_input_stream(f"{root}/configs/{name}.json") as f:
@@ -53,7 +53,7 @@ def run_stored(
     if run_trial is None:
         from trainables.loop import run_trial
     check_stored_config(exp_dir, cfg)
-    name = trial_name(cfg)
+    name = cfg.name
     state = resume_state(exp_dir, name)
     if log is not None:
         how = "resuming" if state else "starting"

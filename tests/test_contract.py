@@ -66,12 +66,8 @@ def test_each_file_name_is_made_and_matched_by_the_contract(template, made, patt
 
 
 def test_one_trial_name_everywhere():
-    from sketchsweep.grid import trial_name as grid_name
-    from sketchsweep.progress import flat_trial_name
     from trainables.config import make_config
-    from trainables.trainable import trial_name
 
     cfg = make_config("quick", setting="one-step", seed=3, gamma=0.95)
-    flat = cfg.to_flat()
-    assert trial_name(cfg) == grid_name(cfg) == flat_trial_name(flat) == "one-step_s3_g0.95"
+    assert cfg.name == columns.flat_trial_name(cfg.to_flat()) == "one-step_s3_g0.95"
     assert f"`{columns.trial_name('complete', 0, 0.85)}`" in LAYOUT

@@ -14,10 +14,13 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from trainables.columns import SPLITS
 from trainables.config import TrialConfig
 from trainables.receiver import Receiver
 
-SPLITS = ("seen", "unseen_instance")
+MEASURED = SPLITS[:2]
+"""The splits a ceiling scores: seen and unseen-instance games (the receiver trains on seen
+classes; unseen classes have nothing a supervised receiver could learn from)."""
 
 
 @torch.no_grad()
@@ -46,12 +49,12 @@ def ceiling(
     torch.manual_seed(cfg.seed)
     trial = Trial(cfg, sender_init=sender_init, dataset=dataset)
     a, m, t_max = trial.agents, cfg.game.num_choices, cfg.game.max_steps
-    feats = {s: _canvas_feats(trial, s) for s in SPLITS}
-    games = {s: test_games(trial.ds, s, num_choices=m) for s in SPLITS}
+    feats = {s: _canvas_feats(trial, s) for s in MEASURED}
+    games = {s: test_games(trial.ds, s, num_choices=m) for s in MEASURED}
     blank = a.embed(torch.zeros(1, 1, cfg.agent.canvas_size, cfg.agent.canvas_size,
                                 device=trial.device))
     tail = a.embed.tail
-    acc = {s: [] for s in SPLITS}
+    acc = {s: [] for s in MEASURED}
     for k in range(1, t_max + 1):
         torch.manual_seed(cfg.seed * 1000 + k)
         gen = torch.Generator().manual_seed(cfg.seed * 1000 + k)
@@ -66,7 +69,7 @@ def ceiling(
             keys = rec.context_keys(tail(ctx_f, train))
             return rec.logits(keys, tail(prev, train), tail(cur, train))[:, :m]
 
-        rows = {s: [] for s in SPLITS}
+        rows = {s: [] for s in MEASURED}
         for step in range(1, max(updates) + 1):
             sender, ctx, target = trial.sample_games("seen", cfg.optim.batch_size, gen)
             loss = torch.nn.functional.cross_entropy(
@@ -76,23 +79,23 @@ def ceiling(
             opt.step()
             if step in updates:
                 with torch.no_grad():
-                    for s in SPLITS:
+                    for s in MEASURED:
                         g = games[s]
                         pred = logits(s, torch.as_tensor(g["sender"]).long(),
                                       torch.as_tensor(g["context"]).long(), False).argmax(-1)
                         hit = pred.cpu() == torch.as_tensor(g["target"]).long()
                         rows[s].append(float(hit.float().mean()))
-        for s in SPLITS:
+        for s in MEASURED:
             acc[s].append(rows[s])
     return {"k": list(range(1, t_max + 1)), "updates": sorted(updates), "acc": acc}
 
 
 def format_table(result: dict) -> str:
     """A markdown table: a row per k, a column per (split, budget)."""
-    head = [f"{s} @{u}" for s in SPLITS for u in result["updates"]]
+    head = [f"{s} @{u}" for s in MEASURED for u in result["updates"]]
     lines = ["| k | " + " | ".join(head) + " |", "|---" * (len(head) + 1) + "|"]
     for i, k in enumerate(result["k"]):
-        vals = [result["acc"][s][i][j] for s in SPLITS for j in range(len(result["updates"]))]
+        vals = [result["acc"][s][i][j] for s in MEASURED for j in range(len(result["updates"]))]
         lines.append(f"| {k} | " + " | ".join(f"{v:.3f}" for v in vals) + " |")
     gain = np.mean([result["acc"]["seen"][-1][j] - result["acc"]["seen"][0][j]
                     for j in range(len(result["updates"]))])

@@ -16,6 +16,11 @@ def trial_name(setting: str, seed: int, gamma: float) -> str:
     return f"{setting}_s{int(seed)}_g{float(gamma):g}"
 
 
+def flat_trial_name(flat: dict) -> str:
+    """The trial name of a flat config (``TrialConfig.to_flat()``, or Tune's copy of it)."""
+    return trial_name(flat["setting"], flat["seed"], flat["gamma"])
+
+
 METRIC_COLUMNS = (
     "train_acc",
     "train_steps",

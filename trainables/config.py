@@ -211,6 +211,13 @@ class TrialConfig:
         return SETTING_TABLE[self.game.setting]
 
     @property
+    def name(self) -> str:
+        """The trial's name in every path and row (trainables.columns.trial_name)."""
+        from trainables.columns import trial_name
+
+        return trial_name(self.game.setting, self.seed, self.game.gamma)
+
+    @property
     def steps(self) -> int:
         """Sender steps a game may take in this setting."""
         return 1 if self.rules.one_step else self.game.max_steps

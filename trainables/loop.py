@@ -18,7 +18,7 @@ import torch
 from trainables.columns import METRIC_COLUMNS, SPLITS
 from trainables.config import TrialConfig
 from trainables.record import record_games
-from trainables.trainable import Trial, resolve_device, trial_name
+from trainables.trainable import Trial, resolve_device
 
 
 class Sink(Protocol):
@@ -32,7 +32,7 @@ class Sink(Protocol):
 
 def _ident(cfg: TrialConfig) -> dict[str, Any]:
     return {
-        "trial": trial_name(cfg),
+        "trial": cfg.name,
         "setting": cfg.game.setting,
         "seed": cfg.seed,
         "gamma": cfg.game.gamma,

@@ -16,7 +16,6 @@ import torch
 
 from trainables.agents import build_agents, features, to_tensor_images
 from trainables.columns import KSTEPS, SPLITS
-from trainables.columns import trial_name as _name
 from trainables.config import TrialConfig
 from trainables.game import Batch, Play, Rollout, rollout
 from trainables.surrogate import (
@@ -29,11 +28,6 @@ from trainables.surrogate import (
 
 class TrainingDiverged(RuntimeError):
     """A loss or a gradient became NaN or infinite; the message names the iteration and tensor."""
-
-
-def trial_name(cfg: TrialConfig) -> str:
-    """The trial's name (trainables.columns.trial_name) from its config."""
-    return _name(cfg.game.setting, cfg.seed, cfg.game.gamma)
 
 
 def resolve_device(name: str) -> torch.device:
@@ -181,7 +175,7 @@ class Trial:
                 raise
             raise TrainingDiverged(
                 f"receiver probabilities are not finite at iteration {self.iteration + 1} "
-                f"({trial_name(self.cfg)}): lower lr or check the data"
+                f"({self.cfg.name}): lower lr or check the data"
             ) from None
         actor, value = self.losses(ro)
         self._check("actor_loss", actor)
@@ -235,7 +229,7 @@ class Trial:
         if not torch.isfinite(t).all():
             raise TrainingDiverged(
                 f"{name} is {t.item()} at iteration {self.iteration + 1} "
-                f"({trial_name(self.cfg)}): lower lr or check the data"
+                f"({self.cfg.name}): lower lr or check the data"
             )
 
     def _check_grads(self) -> None:
@@ -244,7 +238,7 @@ class Trial:
                 if p.grad is not None and not torch.isfinite(p.grad).all():
                     raise TrainingDiverged(
                         f"gradient of {part}.{n} is not finite at iteration "
-                        f"{self.iteration + 1} ({trial_name(self.cfg)}): lower lr"
+                        f"{self.iteration + 1} ({self.cfg.name}): lower lr"
                     )
 
     # ---------------------------------------------------------------- evaluation

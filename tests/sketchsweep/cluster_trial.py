@@ -22,10 +22,9 @@ def run_trial(cfg, sink, state=None, sender_init=None, dataset=None):
     import ray
 
     import trainables.pretrain as pt
-    from sketchsweep.grid import trial_name
     from trainables.loop import run_trial as real_run_trial
 
-    name = trial_name(cfg)
+    name = cfg.name
     _record(
         "attempt",
         trial=name,

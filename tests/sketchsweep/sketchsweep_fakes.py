@@ -51,9 +51,8 @@ def eta_fits(eta: float, left: int, rate: str) -> bool:
 
 def no_pretrain(trials: list) -> tuple[dict[str, bytes], dict[str, str]]:
     """launch.pretrain's stand-in: one empty sender for every trial (the fakes read none)."""
-    from sketchsweep.grid import trial_name
 
-    return {"x": b""}, {trial_name(c): "x" for c in trials}
+    return {"x": b""}, {c.name: "x" for c in trials}
 
 
 def run_trial(cfg, sink, state=None, sender_init=None, dataset=None):

@@ -141,10 +141,11 @@ def test_grid_yaml_round_trip(write_grid):
     assert parse(raw).normalised() == load(str(write_grid())).normalised()
 
 
-def test_trial_names_match_the_trainable():
-    from sketchsweep.grid import trial_name
-    from trainables.trainable import trial_name as trainable_name
+def test_trial_names_are_distinct_and_follow_the_contract():
+    from trainables.columns import trial_name
 
     grid = parse({"name": "n", "settings": list(SETTINGS), "seeds": [0, 12], "gammas": [1, 0.95]})
+    names = [cfg.name for cfg in grid.trials()]
+    assert len(set(names)) == len(names) == len(SETTINGS) * 4
     for cfg in grid.trials():
-        assert trial_name(cfg) == trainable_name(cfg)
+        assert cfg.name == trial_name(cfg.game.setting, cfg.seed, cfg.game.gamma)

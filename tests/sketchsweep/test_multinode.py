@@ -22,7 +22,7 @@ from s3_server import assert_exact, assert_same_analysis
 from sketchsweep_fakes import TINY
 
 from sketchsweep import launch as launch_mod
-from sketchsweep.grid import load, trial_name
+from sketchsweep.grid import load
 from sketchsweep.storage import part_names
 
 ROOT = Path(__file__).parents[2]
@@ -137,7 +137,7 @@ def test_sweep_on_two_workers_survives_losing_one(
     assert {e["sender_sha"] for e in attempts} == {sha}
     assert events(log, "worker-pretrain") == []
 
-    trials = [trial_name(c) for c in load(str(path)).trials()]
+    trials = [c.name for c in load(str(path)).trials()]
     ev = assert_exact(exp, trials, ITERS, [0, 6, 12])
     # Analysis of the cluster's sweep from s3:// is that of a local copy.
     out_dir = assert_same_analysis(exp, tmp_path)

@@ -169,9 +169,9 @@ def faulty_run_trial(cfg, sink, state=None, sender_init=None, dataset=None, *, p
     from trainables import loop
     from trainables import trainable as tr
 
-    what, at = plan.get(tr.trial_name(cfg), (None, 0))
+    what, at = plan.get(cfg.name, (None, 0))
     step, losses = tr.Trial.train_step, tr.Trial.losses
-    marker = os.path.join(marker_dir, tr.trial_name(cfg))
+    marker = os.path.join(marker_dir, cfg.name)
 
     def train_step(self):
         if what == "kill" and self.iteration + 1 == at and not os.path.exists(marker):

@@ -21,7 +21,7 @@ from s3_server import assert_exact, free_port, moto_auth
 
 from sketchsweep import launch as launch_mod
 from sketchsweep.cli import main
-from sketchsweep.grid import load, trial_name
+from sketchsweep.grid import load
 from sketchsweep.storage import join, part_names, read_parts, resolve
 
 FAKE = {**fakes.TINY, "iterations": 6, "flush_every": 2, "test_every": 3, "val_every": 2}
@@ -127,7 +127,7 @@ def test_driver_killed_mid_sweep_on_s3_is_resumed_exactly(
         dataset=str(toy_dataset),
         overrides={**FAKE, "iterations": iters},
     )
-    trials = [trial_name(c) for c in load(str(path)).trials()]
+    trials = [c.name for c in load(str(path)).trials()]
     monkeypatch.setenv("FAKE_SLEEP", "0.3")  # trials of ~4 s
 
     def ahead() -> list[str]:

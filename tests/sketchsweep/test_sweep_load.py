@@ -16,7 +16,7 @@ from sketchsweep_fakes import TINY
 
 from sketchsweep import launch as launch_mod
 from sketchsweep.cli import main, run_one
-from sketchsweep.grid import load, trial_name
+from sketchsweep.grid import load
 from sketchsweep.storage import read_parts
 from trainables.config import SETTINGS
 
@@ -126,7 +126,7 @@ def test_24_tiny_trials_complete_in_bounded_memory_and_small_folders(
     assert len(ev) == 24 * 2 * 3  # iterations 0 and 3, three splits
 
     # Workers are reused trial after trial: the last trial is what it is in a fresh process.
-    last = next(c for c in load(str(path)).trials() if trial_name(c) == "cumulative_s3_g0.85")
+    last = next(c for c in load(str(path)).trials() if c.name == "cumulative_s3_g0.85")
     assert run_one(last, str(tmp_path / "alone")) == 0
     cols = [c for c in m.columns if c != "iter_time_s"]
     alone = read_parts(str(tmp_path / "alone")).to_pandas()[cols]
