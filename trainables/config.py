@@ -123,9 +123,9 @@ class AgentConfig:
     """Multiply the receiver's logits by 1/sqrt(embed_dim) (ours, an experiment); [ref]: the
     raw dot product."""
     wait_bias: float = 0.0
-    """Constant added to the receiver's wait logit (ours; 0 = SPEC and [ref]). Below 0 the
-    untrained receiver prefers to choose; see docs/results.md for what that does under
-    ``bootstrap_last``."""
+    """Constant added to the receiver's wait logit (ours, an experiment; 0 = SPEC and [ref]).
+    Below 0 the untrained receiver prefers to choose; see docs/results.md for what that does
+    under ``bootstrap_last``."""
     frozen_ops: bool = True
     """Back-propagate through f_R without storing its layers' inputs (trainables/frozen.py):
     the same gradients bit for bit, a third of the memory (engineering, not science; false
