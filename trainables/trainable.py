@@ -110,7 +110,8 @@ class Trial:
             "by_class": by_class,
         }
 
-    def _batch(self, split: str, size: int, gen: torch.Generator) -> Batch:
+    def random_batch(self, split: str, size: int, gen: torch.Generator) -> Batch:
+        """``size`` random games of ``split`` drawn with ``gen`` (sample_games, make_batch)."""
         return self.make_batch(split, *self.sample_games(split, size, gen))
 
     def sample_games(self, split: str, size: int, gen: torch.Generator):
@@ -155,7 +156,7 @@ class Trial:
             for g in opt.param_groups:
                 g["lr"] = lr
         start = time.perf_counter()
-        batch = self._batch("seen", cfg.optim.batch_size, self.data_gen)
+        batch = self.random_batch("seen", cfg.optim.batch_size, self.data_gen)
         rules = cfg.rules
         play = Play(
             cfg.steps,
@@ -217,7 +218,7 @@ class Trial:
         for opt in (self.opt_sender, self.opt_receiver, self.opt_value):
             opt.zero_grad(set_to_none=True)
         (actor + value).backward()
-        self._check_grads()
+        self.check_grads()
         if self.train_sender:
             self.opt_sender.step()
         self.opt_receiver.step()
@@ -232,7 +233,8 @@ class Trial:
                 f"({self.cfg.name}): lower lr or check the data"
             )
 
-    def _check_grads(self) -> None:
+    def check_grads(self) -> None:
+        """TrainingDiverged if a gradient of the sender, receiver or value net is not finite."""
         for part in ("sender", "receiver", "value"):
             for n, p in getattr(self.agents, part).named_parameters():
                 if p.grad is not None and not torch.isfinite(p.grad).all():
@@ -268,7 +270,7 @@ class Trial:
         kway: dict[str, list[float]] = {f"{p}_{k}": [] for p in ("val_acc", "val_ref_acc")
                                         for k in KSTEPS}
         for _ in range(self.cfg.val_batches):
-            batch = self._batch("seen", self.cfg.optim.batch_size, gen)
+            batch = self.random_batch("seen", self.cfg.optim.batch_size, gen)
             ro = self.play(batch)
             acc.append(ro.correct.float().mean().item())
             steps.append(ro.game_steps.float().mean().item())

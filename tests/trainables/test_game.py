@@ -43,7 +43,7 @@ def trials(toy_dataset):
 
 
 def _batch(trial):
-    return trial._batch("seen", 8, torch.Generator().manual_seed(0))
+    return trial.random_batch("seen", 8, torch.Generator().manual_seed(0))
 
 
 def test_frozen_ops_off_trains_the_same_weights(toy_dataset):

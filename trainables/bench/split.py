@@ -149,8 +149,8 @@ def measure_split(trial, iterations: int) -> dict[str, dict[str, float]]:
         (a, "embed"),
         (a.receiver, "logits"),
         (a.receiver, "context_keys"),
-        (trial, "_batch"),
-        (trial, "_check_grads"),
+        (trial, "random_batch"),
+        (trial, "check_grads"),
     ]
     opts = (trial.opt_sender, trial.opt_receiver, trial.opt_value)
     patched += [(opt, "step") for opt in opts]
@@ -159,8 +159,8 @@ def measure_split(trial, iterations: int) -> dict[str, dict[str, float]]:
     a.embed = sp.wrap("backbone", a.embed)
     a.receiver.logits = sp.wrap("heads", a.receiver.logits)
     a.receiver.context_keys = sp.wrap("heads", a.receiver.context_keys)
-    trial._batch = sp.wrap("data", trial._batch, mark=False)
-    trial._check_grads = sp.wrap("other", trial._check_grads, mark=False, end_backward=True)
+    trial.random_batch = sp.wrap("data", trial.random_batch, mark=False)
+    trial.check_grads = sp.wrap("other", trial.check_grads, mark=False, end_backward=True)
     for opt in opts:
         opt.step = sp.wrap("optimiser", opt.step, mark=False, end_backward=True)
     hooks = sp.hook("sender", a.sender) + sp.hook("heads", a.value)
