@@ -107,7 +107,8 @@ class AgentConfig:
     canvas_size: int = 128
     """Canvas and image side in pixels."""
     backbone: str = "vgg16"
-    """Receiver's frozen f_R: 'efficientnet_lite0' or 'vgg16'."""
+    """Receiver's frozen f_R: 'vgg16' [ref], 'efficientnet_lite0', or the larger
+    'efficientnet_lite1' / 'efficientnet_lite2' (extra ``lite``; ours, an experiment)."""
     backbone_weights: str = ""
     """File with the backbone's weights ('' = the backbone's default place)."""
     embed_dim: int = 100

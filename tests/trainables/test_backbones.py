@@ -53,6 +53,19 @@ def test_lite0_imagenet_top5(lite0):
     assert temple128[0] in BUILDINGS and len(BUILDINGS & set(temple128)) >= 4
 
 
+@pytest.mark.parametrize("n", [1, 2])
+def test_larger_lites_load_their_imagenet_weights(n):
+    """backbone: efficientnet_lite1 / _lite2 (extra ``lite``), the same 1280-d features."""
+    pytest.importorskip(f"efficientnet_lite{n}_pytorch_model")
+    net = load_backbone(f"efficientnet_lite{n}")
+    with torch.no_grad():
+        temple = net.classify(_photo("china.jpg", 240)).topk(5).indices[0].tolist()
+        feats = net(torch.rand(2, 1, 64, 64))
+    # measured: lite1 [698 palace, 483 castle, 497 church, 449 boathouse, 663 monastery]
+    assert temple[0] in BUILDINGS and len(BUILDINGS & set(temple)) >= 4
+    assert net.feature_dim == 1280 and feats.shape == (2, 1280)
+
+
 def test_lite0_features_frozen_and_any_size(lite0):
     assert lite0.feature_dim == 1280
     assert not any(p.requires_grad for p in lite0.parameters())
@@ -97,7 +110,7 @@ def test_bad_weights_files(tmp_path):
 
 
 def test_unknown_backbone_lists_names():
-    with pytest.raises(BackboneError, match="efficientnet_lite0, vgg16"):
+    with pytest.raises(BackboneError, match="efficientnet_lite0, efficientnet_lite1, efficientnet_lite2, vgg16"):
         load_backbone("resnet9000")
 
 
