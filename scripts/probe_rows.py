@@ -7,7 +7,8 @@ validation accuracy, the k-step probes and the first step's pi_R(wait).
 
     python scripts/probe_rows.py --out /tmp/probes --iterations 60 --seeds 0-4 \\
         --probe ref --probe noise:sender_noise=0.05 --settings complete [--jobs 2]
-    python scripts/probe_rows.py --out /tmp/probes --summary
+    python scripts/probe_rows.py --out /tmp/probes --summary   # a row per probe trial
+    python scripts/probe_rows.py --out /tmp/probes --levers    # counted per probe, setting
 """
 
 from __future__ import annotations
@@ -102,6 +103,19 @@ def summary(out: Path) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def levers(table: pd.DataFrame) -> pd.DataFrame:
+    """Per (probe, setting): seeds, how many collapsed into waiting (the criterion above), how
+    many wait in every validation game at the end, how many escaped (validation accuracy
+    above 0.5, where a guess beats a wait), and the mean validation accuracy at the end."""
+    waiting = (table["val_acc"] < 0.05) | (table["val_steps"] >= 6.5)
+    g = table.assign(waiting=waiting, escaped=table["val_acc"] > 0.5).groupby(
+        ["probe", "setting"], sort=False
+    )
+    return g.agg(seeds=("seed", "size"), last=("last", "max"), collapsed=("collapsed", "sum"),
+                 waiting_at_end=("waiting", "sum"), escaped=("escaped", "sum"),
+                 val_acc=("val_acc", "mean")).reset_index()
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--out", required=True)
@@ -113,10 +127,12 @@ def main() -> None:
     p.add_argument("--preset", default="quick")
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--summary", action="store_true")
+    p.add_argument("--levers", action="store_true", help="the summary counted per probe")
     args = p.parse_args()
-    if args.summary:
+    if args.summary or args.levers:
         pd.set_option("display.width", 200)
-        print(summary(Path(args.out)).round(3).to_string(index=False))
+        table = summary(Path(args.out))
+        print((levers(table) if args.levers else table).round(3).to_string(index=False))
     else:
         run(args)
 
