@@ -3,7 +3,8 @@
 # its waiting rule: a wait worth 0, the last wait valued gamma v(X_T)).
 #   python -m sketchsweep launch examples/contrast.yaml
 #   python -m sketchsweep analyze results/contrast
-# On this project's 2-core machine: 20 trials, two at a time (docs/results.md has the timing).
+# On this project's 2-core machine: 20 trials, two at a time; not run yet (issue "contrast"
+# first chooses the preset: docs/results.md, "The contrast's levers").
 name: contrast
 storage: results
 settings: [complete, one-step, retrieve, sender-fixed]
