@@ -240,7 +240,11 @@ def latest_checkpoint(exp_dir: str, trial: str, before: int | None = None) -> by
     skipped with a warning and the one before it is used."""
     fs, root = resolve(exp_dir)
     folder = join(root, "checkpoints", trial)
-    found = [(int(m["it"]), n, m["sha"]) for n in _list(fs, folder) if (m := columns.CHECKPOINT_FILE.match(n))]
+    found = [
+        (int(m["it"]), n, m["sha"])
+        for n in _list(fs, folder)
+        if (m := columns.CHECKPOINT_FILE.match(n))
+    ]
     for it, name, sha in sorted(found, reverse=True):
         if before is not None and it >= before:
             continue
