@@ -223,7 +223,8 @@ class ParquetSink:
         folder = self._path("checkpoints", self.trial)
         new = columns.checkpoint_file(iteration, _sha(state))
         write_atomic(f"{folder}/{new}", state, fs=self.fs)
-        found = [(int(m["it"]), n) for n in _list(self.fs, folder) if (m := columns.CHECKPOINT_FILE.match(n))]
+        names = _list(self.fs, folder)
+        found = [(int(m["it"]), n) for n in names if (m := columns.CHECKPOINT_FILE.match(n))]
         # Anything at or after this iteration is from an abandoned future (or a damaged twin).
         stale = [n for it, n in found if it >= iteration and n != new]
         older = sorted((it, n) for it, n in found if it < iteration)
