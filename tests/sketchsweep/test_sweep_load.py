@@ -153,8 +153,8 @@ def test_24_tiny_trials_complete_in_bounded_memory_and_small_folders(
             f"our files <= {ours / MB:.2f} MB, Tune's folder <= {tune / MB:.2f} MB "
             f"(Tune logs <= {biggest_log / 1e3:.1f} kB); experiment {total / MB:.1f} MB"
         )
-    # No bound on ``took``: speed lives in the bench, not in tests (it is printed above; on a
-    # free 2-core machine about 90 s, and it failed a 180 s bound beside two trials).
+    # No bound on ``took``: speed lives in the bench, not in tests (it is printed above; a
+    # 180 s bound failed at 186 s on 2 cores shared with two trials).
     assert sampler.peak_total < 12e9 and sampler.peak_driver < 3e9
     assert ours + tune < 5 * MB  # everything a tiny trial leaves
     assert biggest_log < 50e3  # Tune's per-trial loggers are off (TUNE_DISABLE_AUTO_...)
