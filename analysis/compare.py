@@ -38,8 +38,7 @@ def runs(folders: Sequence[str]) -> tuple[pd.DataFrame, pd.DataFrame]:
         several = r.metrics["trial"].nunique() > 1
         name = Path(str(folder).rstrip("/")).name
         for frame, out in ((r.metrics, metrics), (r.evals, evals)):
-            run = name + ("/" + frame["trial"] if several else "")
-            out.append(frame.assign(run=run))
+            out.append(frame.assign(run=name + ("/" + frame["trial"] if several else "")))
     return pd.concat(metrics, ignore_index=True), pd.concat(evals, ignore_index=True)
 
 
@@ -48,10 +47,10 @@ def summary(metrics: pd.DataFrame, evals: pd.DataFrame) -> pd.DataFrame:
     (accuracy and steps), the best validation accuracy and its iteration, the mean of the last
     LAST validation points, and the last validation pi_R(wait) at step 1."""
     rows = []
-    for run, m in metrics.groupby("run", sort=False):
+    for label, m in metrics.groupby("run", sort=False):
         v = m.dropna(subset=["val_acc"]).sort_values("iteration")
-        row: dict[str, Any] = {"run": run, "iteration": int(m["iteration"].max())}
-        e = evals[evals["run"] == run]
+        row: dict[str, Any] = {"run": label, "iteration": int(m["iteration"].max())}
+        e = evals[evals["run"] == label]
         at = int(e["iteration"].max()) if not e.empty else math.nan
         row["tested_at"] = at
         for split in SPLITS:
@@ -97,9 +96,9 @@ def plot(metrics: pd.DataFrame, value: str, out_png: Path) -> Path:
     if d.empty:
         raise NoData(f"no {value} measured yet")
     fig, ax = plt.subplots(figsize=(6, 4))
-    for run, m in d.groupby("run", sort=False):
+    for label, m in d.groupby("run", sort=False):
         m = m.sort_values("iteration")
-        ax.plot(m["iteration"], m[value], label=run, lw=1.3)
+        ax.plot(m["iteration"], m[value], label=label, lw=1.3)
     name = YLABELS.get(value, value)
     ax.set(xlabel="iteration", ylabel=name, title=f"{name}, a line per trial")
     ax.grid(alpha=0.3)
