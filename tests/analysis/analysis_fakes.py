@@ -13,15 +13,18 @@ import pyarrow.parquet as pq
 
 from analysis.load import EVALS_COLUMNS, METRICS_COLUMNS
 from sketchsweep.storage import GAMES_SCHEMA
-from trainables.columns import METRIC_COLUMNS, SPLITS, metrics_part, point_part, sketch_file
+from trainables.columns import (
+    METRIC_COLUMNS,
+    SPLITS,
+    metrics_part,
+    point_part,
+    sketch_file,
+    trial_name,
+)
 
 N_CLASSES, PER_CLASS, SIDE = 6, 6, 16
 CLASS_NAMES = [f"class{i}" for i in range(N_CLASSES)]
 OFFSET = {"complete": 0.5, "max-step": 0.3, "retrieve": 0.6}
-
-
-def trial_name(setting: str, seed: int, gamma: float) -> str:
-    return f"{setting}_s{seed}_g{gamma:g}"
 
 
 def metric_value(setting: str, seed: int, gamma: float, it: int) -> float:
