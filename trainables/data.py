@@ -97,7 +97,7 @@ def load_dataset(cfg: DataConfig, size: int = 128) -> Dataset:
         unseen_classes=plan.unseen,
         sketch_source=method,
         resolution=size,
-        fingerprint=fingerprint(plan, cfg),
+        fingerprint=fingerprint(plan, cfg, with_sketches=method == "dataset"),
         **splits,
     )
 

@@ -63,7 +63,9 @@ class Plan:
 
 
 def manifest_plan(root: Path, cfg: DataConfig) -> Plan:
-    """Splits as the manifest says: the first n rows of each class and split."""
+    """Splits as the manifest says: the first n rows of each class and split. An optional
+    ``sketch`` column names each image's own line drawing, used as the reference layout's
+    ``_ske`` files are (so ``sketch: auto`` takes it instead of XDoG)."""
     rows = _read_manifest(root / "manifest.csv")
     train = _first_seen([r["class"] for r in rows if r["split"] != "unseen_class"])
     unseen = _first_seen([r["class"] for r in rows if r["split"] == "unseen_class"])
@@ -80,6 +82,7 @@ def manifest_plan(root: Path, cfg: DataConfig) -> Plan:
             "set train_classes/unseen_classes smaller"
         )
     plan = Plan("emoji40", root, train[: cfg.train_classes], unseen[: cfg.unseen_classes])
+    plan.ships_sketches = bool(rows) and "sketch" in rows[0]
     for split, classes, n in _split_specs(plan, cfg):
         plan.splits[split] = _manifest_entries(root, rows, split, classes, n)
     _check_sources(root, plan)
@@ -93,6 +96,13 @@ def _read_manifest(path: Path) -> list[dict[str, str]]:
         if row["split"] not in SPLITS:
             raise DataError(
                 f"{path} line {i}: split {row['split']!r} is not one of {SPLITS}: fix the manifest"
+            )
+        sketch = _sketch_of(path.parent, row)
+        if sketch is not None and not sketch.is_file():
+            # every row, chosen or not: a manifest naming a missing file is itself wrong
+            raise DataError(
+                f"{path} line {i}: sketch {sketch} not found: "
+                "add the file or fix the manifest's sketch column"
             )
     return rows
 
@@ -123,8 +133,17 @@ def _manifest_entries(
                 f"class {name!r} of {root} has {len(mine)} {split} images, the splits need {n}: "
                 f"set {field_name} smaller"
             )
-        entries += [Entry(label, root / r["path"], r["source"]) for r in mine[:n]]
+        entries += [
+            Entry(label, root / r["path"], r["source"], _sketch_of(root, r)) for r in mine[:n]
+        ]
     return entries
+
+
+def _sketch_of(root: Path, row: dict[str, str]) -> Path | None:
+    """The row's ``sketch`` file; None where the manifest has no such column or the cell is
+    empty (then ``sketch: dataset`` fails at loading, as for a reference image without one)."""
+    rel = (row.get("sketch") or "").strip()
+    return root / rel if rel else None
 
 
 def _check_sources(root: Path, plan: Plan) -> None:
@@ -233,7 +252,10 @@ def seeded_rng(*parts: object) -> np.random.Generator:
     return np.random.default_rng(int.from_bytes(digest[:8], "little"))
 
 
-def fingerprint(plan: Plan, cfg: DataConfig) -> str:
+def fingerprint(plan: Plan, cfg: DataConfig, with_sketches: bool = False) -> str:
+    """Hash of the chosen files (path and size), the split fields and, ``with_sketches`` (the
+    dataset's own line drawings are used), each image's sketch file: it keys the test-games
+    cache and the pretrained sender, so a rebuilt set of sketches pretrains a new sender."""
     h = hashlib.sha256()
     split_fields = (cfg.train_classes, cfg.unseen_classes, cfg.seen_per_class)
     split_fields += (cfg.unseen_per_class, cfg.unseen_class_per_class, cfg.split_seed)
@@ -244,4 +266,7 @@ def fingerprint(plan: Plan, cfg: DataConfig) -> str:
             h.update(
                 f"{split}|{e.label}|{e.path.relative_to(plan.root).as_posix()}|{size}\n".encode()
             )
+            if with_sketches and e.sketch is not None:
+                sketch = e.sketch.stat().st_size if e.sketch.is_file() else -1
+                h.update(f"sketch|{e.sketch.relative_to(plan.root).as_posix()}|{sketch}\n".encode())
     return h.hexdigest()[:16]
