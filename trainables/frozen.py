@@ -40,17 +40,23 @@ class _InputGradConv(torch.autograd.Function):
         ctx.save_for_backward(weight)
         ctx.layout = (x.shape, x.stride())
         ctx.args = (_pair(stride), _pair(padding), _pair(dilation), groups)
-        return F.conv2d(x, weight, bias, stride, padding, dilation, groups)
+        out = F.conv2d(x, weight, bias, stride, padding, dilation, groups)
+        # under autocast the convolution ran in out.dtype (bf16), not in the weight's: the
+        # backward runs in it too, whatever dtype the incoming gradient has
+        ctx.dtypes = (out.dtype, x.dtype)
+        return out
 
     @staticmethod
     def backward(ctx, grad):
         (weight,) = ctx.saved_tensors
         stride, padding, dilation, groups = ctx.args
+        run, in_dtype = ctx.dtypes
+        grad = grad.to(run)
         x = _stand_in(grad, *ctx.layout)
         gx = torch.ops.aten.convolution_backward(
             grad,
             x,
-            weight,
+            weight.to(run),
             None,
             stride,
             padding,
@@ -60,19 +66,22 @@ class _InputGradConv(torch.autograd.Function):
             groups,
             [True, False, False],
         )[0]
-        return gx, None, None, None, None, None, None
+        return gx.to(in_dtype), None, None, None, None, None, None
 
 
 class _InputGradLinear(torch.autograd.Function):
     @staticmethod
     def forward(ctx, x, weight, bias):
         ctx.save_for_backward(weight)
-        return F.linear(x, weight, bias)
+        out = F.linear(x, weight, bias)
+        ctx.dtypes = (out.dtype, x.dtype)  # as the convolution's: autocast may run it in bf16
+        return out
 
     @staticmethod
     def backward(ctx, grad):
         (weight,) = ctx.saved_tensors
-        return grad.matmul(weight), None, None
+        run, in_dtype = ctx.dtypes
+        return grad.to(run).matmul(weight.to(run)).to(in_dtype), None, None
 
 
 class _IndexMaxPool(torch.autograd.Function):

@@ -19,7 +19,10 @@ import numpy as np
 TINY = {
     "canvas_size": 32,
     "backbone": "efficientnet_lite0",
-    "sender_width": 4,
+    # 8, not 4: with one torch thread, oneDNN's convolutions on a 4-channel sender corrupt
+    # the heap on some CPUs (seen on an AMD EPYC, torch 2.14.1: "corrupted double-linked
+    # list" in pretraining; fine at 8 and 16, or with torch.backends.mkldnn off)
+    "sender_width": 8,
     "curve_samples": 4,
     "pretrain_iterations": 2,
     "pretrain_batch": 4,
