@@ -22,26 +22,25 @@ from __future__ import annotations
 import argparse
 import glob
 import json
-import os
 
 import torch
 
-from sketchsweep.storage import latest_checkpoint
+from sketchsweep.storage import join, latest_checkpoint, list_files, resolve
 from trainables import columns
-from trainables.config import field_names, make_config
+from trainables.config import from_flat
 from trainables.game import Play, rollout
 from trainables.trainable import Trial
 
 
 def trial_of(folder: str) -> Trial:
-    flat = json.load(open(glob.glob(f"{folder}/configs/*.json")[0]))
-    known = set(field_names())
-    return Trial(make_config("quick", **{k: v for k, v in flat.items() if k in known}))
+    """The trial stored in ``folder`` (its one config), untrained: load a checkpoint into it."""
+    return Trial(from_flat(json.load(open(glob.glob(f"{folder}/configs/*.json")[0]))))
 
 
 def checkpoints(folder: str, name: str) -> list[int]:
-    """The iterations of ``name``'s checkpoints in the local trial folder ``folder``."""
-    names = os.listdir(os.path.join(folder, "checkpoints", name))
+    """The iterations of ``name``'s checkpoints in the trial folder ``folder``."""
+    fs, root = resolve(folder)
+    names = list_files(fs, join(root, "checkpoints", name))
     return sorted(int(m["it"]) for n in names if (m := columns.CHECKPOINT_FILE.match(n)))
 
 

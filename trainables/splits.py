@@ -262,11 +262,13 @@ def fingerprint(plan: Plan, cfg: DataConfig, with_sketches: bool = False) -> str
     h.update(repr((plan.layout, split_fields)).encode())
     for split in SPLITS:
         for e in plan.splits[split]:
-            size = e.path.stat().st_size if e.path.is_file() else -1
-            h.update(
-                f"{split}|{e.label}|{e.path.relative_to(plan.root).as_posix()}|{size}\n".encode()
-            )
+            h.update(f"{split}|{e.label}|{_file_key(plan, e.path)}\n".encode())
             if with_sketches and e.sketch is not None:
-                sketch = e.sketch.stat().st_size if e.sketch.is_file() else -1
-                h.update(f"sketch|{e.sketch.relative_to(plan.root).as_posix()}|{sketch}\n".encode())
+                h.update(f"sketch|{_file_key(plan, e.sketch)}\n".encode())
     return h.hexdigest()[:16]
+
+
+def _file_key(plan: Plan, path: Path) -> str:
+    """A file as the fingerprint sees it: its path under the dataset and its size (-1: none)."""
+    size = path.stat().st_size if path.is_file() else -1
+    return f"{path.relative_to(plan.root).as_posix()}|{size}"
