@@ -166,8 +166,10 @@ def tint(rng: random.Random) -> tuple[int, int, int]:
     return (round(r * 255), round(g * 255), round(b * 255))
 
 
-def make_image(src: Image.Image, k: int, name: str) -> Image.Image:
-    """Augmentation k of one source (k == 0: plain, centred, white, fill 0.8)."""
+def make_image(src: Image.Image, k: int, name: str, tinted: bool = True) -> Image.Image:
+    """Augmentation k of one source (k == 0: plain, centred, white, fill 0.8). ``tinted``
+    False keeps the background white but takes the tint's seeded draws all the same, so the
+    pose drawn after them is the image's (build_outlines.py draws an outline in its pose)."""
     rng = rng_for(name)
     if k == 0:
         fill, angle, flip, bg, dx, dy = 0.80, 0.0, False, (255, 255, 255), 0.5, 0.5
@@ -176,6 +178,7 @@ def make_image(src: Image.Image, k: int, name: str) -> Image.Image:
         angle = rng.uniform(-12.0, 12.0)
         flip = rng.random() < 0.5
         bg = tint(rng) if rng.random() < 0.35 else (255, 255, 255)
+        bg = bg if tinted else (255, 255, 255)
         dx, dy = rng.random(), rng.random()
     im = crop_alpha(src)
     if flip:

@@ -54,12 +54,9 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import random
 import shutil
 import sys
 from collections import Counter
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 import build_emoji40 as b40  # scripts/: emoji40's augmentation, rasteriser and package finder
@@ -67,7 +64,6 @@ from emoji40_catalogue import FLUENT_NAMES, PACKAGES
 from PIL import Image
 
 EMOJI40 = b40.OUT  # trainables/datasets/emoji40 (read only)
-WHITE = (255, 255, 255)
 OM_BLACK, FL_HC = "openmoji-black", "fluent-high-contrast"
 # Outline sets to try, in order, for each image style; the first is the style's own set.
 PREFERENCE = {
@@ -146,23 +142,6 @@ def framed(outline: Image.Image, image_src: Image.Image) -> Image.Image:
     return Image.alpha_composite(silhouette, outline)
 
 
-@contextmanager
-def white_background() -> Iterator[None]:
-    """make_image may tint the background from the image's seeded draws; take the same draws
-    (so the shift drawn after them matches the image's) but keep the background white."""
-    tint = b40.tint
-
-    def drawn_but_white(rng: random.Random) -> tuple[int, int, int]:  # looked up per call
-        tint(rng)
-        return WHITE
-
-    b40.tint = drawn_but_white
-    try:
-        yield
-    finally:
-        b40.tint = tint
-
-
 def sketch_for(
     drawings: Drawings, row: dict[str, str], mirror: bool = True
 ) -> tuple[Image.Image, str, str]:
@@ -184,8 +163,7 @@ def sketch_for(
             src, frame = framed(src, image_src), "image"
         else:  # another grid (Fluent's 32x33 elephant colour, swan flat): no shared frame
             frame = "own, grids differ"
-    with white_background():
-        im = b40.make_image(src, int(k), name)
+    im = b40.make_image(src, int(k), name, tinted=False)
     return im.convert("L"), f"{kind}_{cp}", frame
 
 
