@@ -145,7 +145,7 @@ def cmd_pretrain(args: argparse.Namespace) -> int:
     from trainables.pretrain import pretrained_sender
 
     t0 = time.time()
-    data = pretrained_sender(cfg, progress=True, threads=os.cpu_count())
+    data = pretrained_sender(cfg, progress=True)
     msg = f"sender ready: {len(data) / 1e6:.1f} MB in {time.time() - t0:.0f} s"
     if args.out:
         write_atomic(args.out, data)

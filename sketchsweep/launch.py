@@ -234,9 +234,7 @@ def pretrain(trials: list) -> tuple[dict[str, bytes], dict[str, str]]:
             datasets[where] = load_dataset(cfg.data, size=cfg.agent.canvas_size)
         key = pt.sender_key(cfg, datasets[where])
         if key not in by_key:
-            data = pt.pretrained_sender(
-                cfg, progress=True, threads=os.cpu_count(), dataset=datasets[where]
-            )
+            data = pt.pretrained_sender(cfg, progress=True, dataset=datasets[where])
             by_key[key] = hashlib.sha256(data).hexdigest()
             senders.setdefault(by_key[key], data)
         sender_of[cfg.name] = by_key[key]

@@ -156,6 +156,11 @@ class AgentConfig:
     pretrain_seed: int = 1234
     """Seed of the sender's pretraining (its init, batches and flips; not the trial seed: one
     sender serves every seed of a sweep)."""
+    pretrain_threads: int = 1
+    """Torch CPU threads of the sender's pretraining, whoever starts it. The pretrained
+    weights depend on the thread count (float sums in another order, then 300 Adam steps
+    apart), so one fixed count makes ``trial``, ``launch`` and ``pretrain-sender`` agree
+    on one machine (GroupNorm, 1 stroke: held-out f1 0.741 with 1 thread, 0.714 with 2)."""
     value_init: str = "default"
     """v_phi's output layer at init: 'default' [ref] (PyTorch's) or 'zero' (ours, an
     experiment: v_phi = 0 at the start for every seed; docs/results.md)."""
@@ -355,6 +360,7 @@ def validate(cfg: TrialConfig) -> None:
         "test_every",
         "flush_every",
         "threads",
+        "pretrain_threads",
     ):
         v = cfg.to_flat()[name]
         if v <= 0:

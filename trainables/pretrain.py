@@ -38,7 +38,7 @@ KEY_FIELDS = (
     "pretrain_weights",
     "sketch",
 )
-LATER_KEY_FIELDS = ("pretrain_lr", "pretrain_seed")
+LATER_KEY_FIELDS = ("pretrain_lr", "pretrain_seed", "pretrain_threads")
 """Fields that decide the sender too, keyed only where they differ from their defaults: a
 sender cached before they were fields keeps its key."""
 
@@ -206,14 +206,9 @@ def _bar(total: int, on: bool):
     return tqdm(total=total, desc="pretrain sender", unit="it", mininterval=2.0)
 
 
-def pretrained_sender(
-    cfg: TrialConfig, progress: bool = False, dataset=None, threads: int | None = None
-) -> bytes:
-    """The cached pretrained sender's state bytes; pretrains on first use (under a file lock).
-
-    ``threads``: torch threads for pretraining (the launcher gives every core, since it
-    pretrains before any trial starts); None keeps the caller's.
-    """
+def pretrained_sender(cfg: TrialConfig, progress: bool = False, dataset=None) -> bytes:
+    """The cached pretrained sender's state bytes; pretrains on first use (under a file lock),
+    with ``pretrain_threads`` torch threads whoever calls, so the sender is one per key."""
     from filelock import FileLock
 
     from trainables.data import load_dataset
@@ -234,7 +229,7 @@ def pretrained_sender(
             except Exception:  # a damaged cache file: train again
                 path.unlink(missing_ok=True)
         before = torch.get_num_threads()
-        torch.set_num_threads(threads or before)
+        torch.set_num_threads(cfg.agent.pretrain_threads)
         try:
             sender, report = pretrain(cfg, dataset=ds, progress=progress)
         finally:

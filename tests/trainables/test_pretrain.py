@@ -56,7 +56,48 @@ def test_sender_key_takes_the_later_fields_only_off_their_defaults(toy_dataset):
     old = hashlib.sha256(json.dumps(before, sort_keys=True).encode()).hexdigest()[:16]
     assert sender_key(cfg, ds) == old
     keys = {sender_key(make_config("quick", **toy_overrides(toy_dataset, **over)), ds)
-            for over in ({}, {"pretrain_lr": 3e-4}, {"pretrain_seed": 7})}
-    assert len(keys) == 3
+            for over in ({}, {"pretrain_lr": 3e-4}, {"pretrain_seed": 7},
+                         {"pretrain_threads": 2})}
+    assert len(keys) == 4
+
+
+def test_pretraining_runs_on_pretrain_threads_whatever_the_caller_set(
+        toy_dataset, tmp_path, monkeypatch):
+    """The sender's weights depend on the torch thread count, so pretraining always runs on
+    ``pretrain_threads`` (a trial with threads=1 and the launcher with every core share one
+    cache key, so they must share one sender), and the caller's count comes back after."""
+    import torch
+
+    import trainables.pretrain as pt
+    from trainables.data import load_dataset
+
+    monkeypatch.setenv("SKETCHSWEEP_CACHE", str(tmp_path))
+    seen = []
+    real = pt.pretrain
+
+    def spy(cfg, **kw):
+        seen.append(torch.get_num_threads())
+        return real(cfg, **kw)
+
+    monkeypatch.setattr(pt, "pretrain", spy)
+    cfg = make_config("quick", **toy_overrides(toy_dataset, pretrain_iterations=2))
+    ds = load_dataset(cfg.data, size=cfg.agent.canvas_size)
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        pt.pretrained_sender(cfg, dataset=ds)
+        assert seen == [1] and torch.get_num_threads() == 2
+        two = make_config("quick", **toy_overrides(toy_dataset, pretrain_iterations=2,
+                                                    pretrain_threads=2))
+        torch.set_num_threads(1)
+        pt.pretrained_sender(two, dataset=ds)
+        assert seen == [1, 2] and torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)
+
+
+def test_pretrain_threads_must_be_positive():
+    with pytest.raises(ConfigError, match="pretrain_threads must be a positive integer, got 0"):
+        make_config("quick", pretrain_threads=0)
     with pytest.raises(ConfigError, match="pretrain_lr must be positive"):
         make_config("quick", pretrain_lr=0)
