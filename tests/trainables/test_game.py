@@ -146,7 +146,8 @@ def test_wait_bias_shifts_only_the_wait_logit(trials):
     from trainables.receiver import Receiver
 
     plain = trials["complete"].agents.receiver
-    biased = Receiver(plain.key.in_features, plain.key.out_features, wait_bias=-4.0)
+    biased = Receiver(plain.key.in_features, plain.key.out_features, wait_bias=-4.0,
+                      scaled=plain.scale != 1.0)
     biased.load_state_dict(plain.state_dict())
     g = torch.Generator().manual_seed(1)
     keys = torch.randn(5, 3, plain.key.out_features, generator=g)
