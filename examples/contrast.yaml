@@ -7,11 +7,11 @@
 #   python -m sketchsweep launch examples/contrast.yaml
 #   python -m sketchsweep analyze results/contrast
 # On this project's 2-core machine (one trial a core) a complete trial took 56-69 min, a
-# one-step trial 12-27, partly beside the test suite (retrieve and sender-fixed not timed with these rows). Under these rows
-# one-step waits and fails on every seed run, while complete escapes the race with the
-# paper's rise and fall of steps; in 700 iterations only its fast seeds come near 0.80 on
-# the seen games (docs/results.md). The rows become the quick preset's once a
-# configuration meets the issue's done-when.
+# one-step trial 12-27, partly beside the test suite (retrieve and sender-fixed not timed
+# with these rows). Under these rows one-step waits and fails on every seed run, while
+# complete escapes the race with the paper's rise and fall of steps; in 700 iterations only
+# its fast seeds come near 0.80 on the seen games (docs/results.md). The rows become the
+# quick preset's once a configuration meets the issue's done-when.
 name: contrast
 storage: results
 settings: [complete, one-step, retrieve, sender-fixed]
