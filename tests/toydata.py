@@ -57,6 +57,10 @@ def toy_overrides(dataset: Path, **over) -> dict:
         curve_samples=12, pretrain_iterations=20, pretrain_batch=8, batch_size=8,
         iterations=6, val_every=3, val_batches=2, test_every=3, flush_every=3, warmup=2,
         decay_every=10,
+        # the quick preset's science rows before they became the contrast's: the tests
+        # were sized for five strokes a step and the BatchNorm sender
+        strokes_per_step=5, sender_norm="batch", backbone_input="raw_bgr", scale_logits=False,
+        sender_lr=3e-5,
     )
     base.update(over)
     return base

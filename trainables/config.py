@@ -286,27 +286,32 @@ def coerce(name: str, value: Any) -> Any:
 PRESETS: dict[str, dict[str, Any]] = {
     # SPEC section 3 numbers, 128 px, VGG16 as in the paper.
     "paper": {},
-    # Ours, to run a whole trial in minutes on 2 CPU cores on emoji40: a 64 px canvas,
-    # a quarter-width sender, EfficientNet-Lite0, and the schedules scaled to the budget.
-    # On the rows of docs/fidelity.md it keeps the reference's values but one:
-    # feature_dropout 0. [ref]'s dropout is VGG16's fc6/fc7 dropout; on EfficientNet-Lite0's
-    # pooled features it has no counterpart, and it slows the receiver: `ceiling` (2026-12-16,
-    # docs/results.md) gives seen accuracy 0.50-0.62 after 300 updates with it, 0.76-0.81
-    # without it.
+    # Ours: the paper's contrast on 2 CPU cores on emoji40, a trial in one to two hours.
+    # Every row where it departs from `paper` is in docs/fidelity.md with the number behind
+    # it. Engineering: a 64 px canvas, a quarter-width sender, EfficientNet-Lite0, the
+    # schedules scaled to 1200 iterations (the reference's 48 lr decays spread over 720
+    # iterations after warm-up, decay_every 15). Science rows measured in docs/experiments/:
+    # one stroke per step at batch 64 (one-step waits and fails, complete escapes the race),
+    # the GroupNorm sender, ImageNet-normalised input and scaled logits (the receiver learns
+    # faster: `ceiling`), sender lr 1e-5, no dropout on Lite0's pooled features.
     "quick": {
         "feature_dropout": 0.0,
         "canvas_size": 64,
         "backbone": "efficientnet_lite0",
+        "backbone_input": "imagenet",
+        "scale_logits": True,
         "sender_width": 16,
+        "sender_norm": "group",
+        "strokes_per_step": 1,
         "curve_samples": 32,
         "pretrain_iterations": 300,
         "pretrain_batch": 32,
-        "iterations": 600,
-        "batch_size": 32,
+        "iterations": 1200,
+        "batch_size": 64,
         "lr": 3e-4,
-        "sender_lr": 3e-5,
+        "sender_lr": 1e-5,
         "warmup": 300,
-        "decay_every": 500,
+        "decay_every": 15,
         "val_every": 50,
         "val_batches": 4,
         "test_every": 500,

@@ -41,6 +41,10 @@ KEY_FIELDS = (
 LATER_KEY_FIELDS = ("pretrain_lr", "pretrain_seed", "pretrain_threads")
 """Fields that decide the sender too, keyed only where they differ from their defaults: a
 sender cached before they were fields keeps its key."""
+SENDER_CODE = 2
+"""The version of the sender's computation, in its key: a cache written by code that
+computes the sender differently is never reused (2: the sender runs NCHW, not channels_last,
+so its gradients no longer depend on the thread count; tests/trainables/test_threads.py)."""
 
 
 def sender_key(cfg: TrialConfig, ds) -> str:
@@ -51,6 +55,7 @@ def sender_key(cfg: TrialConfig, ds) -> str:
     content = {
         "dataset": ds.fingerprint,
         "sketch_source": ds.sketch_source,
+        "sender_code": SENDER_CODE,
         **{k: flat[k] for k in KEY_FIELDS},
         **{k: flat[k] for k in LATER_KEY_FIELDS if flat[k] != getattr(defaults, k)},
     }

@@ -76,8 +76,10 @@ class Sender(nn.Module):
         return self
 
     def forward(self, planes: torch.Tensor) -> torch.Tensor:
-        planes = planes.contiguous(memory_format=torch.channels_last)  # faster convs on CPU/GPU
-        h = self.layers(self.stem(planes)).mean((2, 3))
+        # NCHW, not channels_last: on CPU, oneDNN's channels_last BatchNorm backward sums in
+        # an order that depends on the thread count (gradients 1e-2 apart between 1 and 2
+        # threads in training mode, 3e-5 frozen; NCHW 5e-6; docs/benchmarks.md).
+        h = self.layers(self.stem(planes.contiguous())).mean((2, 3))
         return torch.sigmoid(self.head(h)).view(-1, self.strokes, 6)
 
 

@@ -39,6 +39,12 @@ TINY = {
     "seen_per_class": 2,
     "unseen_per_class": 2,
     "unseen_class_per_class": 2,
+    # the quick preset's science rows before they became the contrast's
+    "strokes_per_step": 5,
+    "sender_norm": "batch",
+    "backbone_input": "raw_bgr",
+    "scale_logits": False,
+    "sender_lr": 3e-5,
 }
 
 # A fake sweep's trials: 6 iterations, a checkpoint every 2, tests at 0, 3 and 6.

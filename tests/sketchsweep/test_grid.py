@@ -77,16 +77,10 @@ def test_examples_are_valid():
     contrast = load(str(root / "contrast.yaml"))
     assert list(contrast.settings) == ["complete", "one-step", "retrieve", "sender-fixed"]
     assert list(contrast.seeds) == [0, 1, 2, 3, 4] and len(contrast.trials()) == 20
-    # the rows of docs/results.md's session-12 grid, which ran them as `trial --preset quick`
-    # with these values
-    rows = {"strokes_per_step": 1, "batch_size": 64, "sender_norm": "group",
-            "backbone_input": "imagenet", "scale_logits": True, "sender_lr": 1e-5,
-            "iterations": 700, "decay_every": 8}
-    want = make_config("quick", **rows).to_flat()
+    # the contrast runs the quick preset as it is
+    want = make_config("quick").to_flat()
     for cfg in contrast.trials():
-        got = cfg.to_flat()
-        assert {k: got[k] for k in rows} == rows
-        assert {k: v for k, v in got.items() if k not in ("setting", "seed")} == {
+        assert {k: v for k, v in cfg.to_flat().items() if k not in ("setting", "seed")} == {
             k: v for k, v in want.items() if k not in ("setting", "seed")}
 
 

@@ -40,19 +40,19 @@ def test_pretraining_improves_reconstruction(toy_dataset, weights, norm):
 
 
 def test_sender_key_takes_the_later_fields_only_off_their_defaults(toy_dataset):
-    """A sender cached before pretrain_lr / pretrain_seed were fields keeps its key (the key's
-    content then had only these); changing either gives another sender."""
+    """The key's content is the dataset, the sender code's version and the sender's fields,
+    the later fields only off their defaults; changing any of them gives another sender."""
     import hashlib
     import json
 
     from trainables.data import load_dataset
-    from trainables.pretrain import KEY_FIELDS, sender_key
+    from trainables.pretrain import KEY_FIELDS, SENDER_CODE, sender_key
 
     cfg = make_config("quick", **toy_overrides(toy_dataset))
     ds = load_dataset(cfg.data, size=cfg.agent.canvas_size)
     flat = cfg.to_flat()
     before = {"dataset": ds.fingerprint, "sketch_source": ds.sketch_source,
-              **{k: flat[k] for k in KEY_FIELDS}}
+              "sender_code": SENDER_CODE, **{k: flat[k] for k in KEY_FIELDS}}
     old = hashlib.sha256(json.dumps(before, sort_keys=True).encode()).hexdigest()[:16]
     assert sender_key(cfg, ds) == old
     keys = {sender_key(make_config("quick", **toy_overrides(toy_dataset, **over)), ds)
