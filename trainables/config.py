@@ -142,7 +142,9 @@ class AgentConfig:
     line_width: float = 1.0
     """Stroke half-width in pixels of a 128 px canvas (scaled with the canvas)."""
     curve_samples: int = 16
-    """Points sampled along each Bezier stroke by the renderer."""
+    """At least this many points sampled along each Bezier stroke; the renderer takes more
+    where the canvas needs them to keep strokes unbroken (render.min_samples: 61 at 64 px,
+    121 at 128 px)."""
     pretrain_iterations: int = 3000
     """Sender pretraining iterations (to draw the line drawing stroke by stroke)."""
     pretrain_batch: int = 32
@@ -303,7 +305,6 @@ PRESETS: dict[str, dict[str, Any]] = {
         "sender_width": 16,
         "sender_norm": "group",
         "strokes_per_step": 1,
-        "curve_samples": 32,
         "pretrain_iterations": 300,
         "pretrain_batch": 32,
         "iterations": 1200,

@@ -41,10 +41,11 @@ KEY_FIELDS = (
 LATER_KEY_FIELDS = ("pretrain_lr", "pretrain_seed", "pretrain_threads")
 """Fields that decide the sender too, keyed only where they differ from their defaults: a
 sender cached before they were fields keeps its key."""
-SENDER_CODE = 2
+SENDER_CODE = 3
 """The version of the sender's computation, in its key: a cache written by code that
 computes the sender differently is never reused (2: the sender runs NCHW, not channels_last,
-so its gradients no longer depend on the thread count; tests/trainables/test_threads.py)."""
+so its gradients no longer depend on the thread count, tests/trainables/test_threads.py;
+3: the renderer takes at least render.min_samples points a stroke, so strokes have no gaps)."""
 
 
 def sender_key(cfg: TrialConfig, ds) -> str:

@@ -78,12 +78,33 @@ def stroke_sigma(canvas_size: int, line_width: float) -> float:
     return max(1.0, line_width * canvas_size / 128.0)
 
 
+MAX_GAP = 3.0
+"""Most distance between neighbouring samples of a stroke, in sigmas. A sum of Gaussians
+sigma apart by d ripples by about 2 exp(-2 pi^2 sigma^2 / d^2) of its density: 22 % at
+3 sigma, which the saturation flattens to a centre line above 0.85 (peak 0.95); at 7.7
+sigma (16 samples on a 115 px stroke) it falls to 0.01 between samples, a dotted line."""
+
+
+def min_samples(size: int, sigma: float) -> int:
+    """Samples per stroke that keep every stroke's neighbouring samples MAX_GAP sigmas apart.
+
+    A quadratic Bezier's speed |B'(s)| = 2 |(1 - s)(p1 - p0) + s (p2 - p1)| is at most twice
+    the canvas diagonal, so K samples at even s are at most 2 diag / (K - 1) pixels apart,
+    whatever the stroke's length or bend."""
+    diag = math.sqrt(2.0) * (size - 1)
+    return math.ceil(2.0 * diag / (MAX_GAP * sigma)) + 1
+
+
 class Renderer:
-    """C_{t+1} = G(C_t, a_t) for a batch: canvas [B, 1, H, W], strokes [B, S, 6]."""
+    """C_{t+1} = G(C_t, a_t) for a batch: canvas [B, 1, H, W], strokes [B, S, 6].
+
+    ``samples`` is a floor: the renderer takes at least ``min_samples`` of its canvas, so
+    no stroke has gaps at any canvas size (tests/trainables/test_render.py)."""
 
     def __init__(self, size: int, line_width: float = 1.5, samples: int = 48):
-        self.size, self.samples = size, samples
+        self.size = size
         self.sigma = stroke_sigma(size, line_width)
+        self.samples = max(samples, min_samples(size, self.sigma))
 
     def __call__(self, canvas: torch.Tensor, strokes: torch.Tensor) -> torch.Tensor:
         dens = density(strokes, self.size, self.sigma, self.samples)  # [B, H, W]

@@ -1,6 +1,14 @@
+import pytest
 import torch
 
-from trainables.render import Renderer, composite, naive_stroke_maps, stroke_maps
+from trainables.render import (
+    Renderer,
+    bezier_points,
+    composite,
+    min_samples,
+    naive_stroke_maps,
+    stroke_maps,
+)
 
 
 def test_straight_stroke_draws_its_line():
@@ -61,3 +69,37 @@ def test_renderer_gradient_finite_differences():
     canvas = torch.rand(1, 1, 12, 12, dtype=torch.float64)
     strokes = torch.rand(1, 3, 6, dtype=torch.float64).mul(0.6).add(0.2).requires_grad_(True)
     assert torch.autograd.gradcheck(lambda s: r(canvas, s), (strokes,), atol=1e-5)
+
+
+def _centre_line(size: int, stroke: list[float], samples: int = 16) -> torch.Tensor:
+    """The rendered canvas read (bilinearly) along the stroke's centre line, away from its
+    ends, where a Gaussian line fades out."""
+    r = Renderer(size, 1.0, samples)
+    canvas = r(torch.zeros(1, 1, size, size), torch.tensor([[stroke]]))[0, 0]
+    pts = bezier_points(torch.tensor(stroke), 4000) * (size - 1)
+    grid = (pts / (size - 1) * 2 - 1)[None, None]
+    line = torch.nn.functional.grid_sample(canvas[None, None], grid, align_corners=True)
+    return line[0, 0, 0, 200:-200]
+
+
+@pytest.mark.parametrize("size", [64, 128, 256])
+@pytest.mark.parametrize("stroke", [
+    [0.02, 0.02, 0.5, 0.5, 0.98, 0.98],  # the canvas diagonal
+    [0.1, 0.5, 0.5, 0.0, 0.9, 0.5],  # an arc
+    [0.0, 0.0, 1.0, 1.0, 1.0, 0.0],  # a hook longer than the diagonal, fast at its bend
+], ids=["diagonal", "arc", "hook"])
+def test_no_stroke_has_gaps(size, stroke):
+    """The centre line of a long stroke stays above 0.8 everywhere and within 15 % of its own
+    peak (a centre line's density is ~1: 0.95 after the saturation). At 16 samples, the old
+    paper preset's, the diagonal at 128 px fell to 0.00 between samples."""
+    line = _centre_line(size, stroke)
+    assert line.min() > 0.8 and line.min() > 0.85 * line.max(), (line.min(), line.max())
+
+
+def test_sixteen_samples_were_dotted():
+    """What the floor guards against: the same diagonal with 16 samples forced."""
+    r = Renderer(128, 1.0, 16)
+    r.samples = 16
+    canvas = r(torch.zeros(1, 1, 128, 128), torch.tensor([[[0.02, 0.02, 0.5, 0.5, 0.98, 0.98]]]))
+    diag = canvas[0, 0].diagonal()[10:-10]
+    assert diag.min() < 0.1 and min_samples(128, r.sigma) == 121 and min_samples(64, 1.0) == 61
