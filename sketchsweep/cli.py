@@ -82,8 +82,8 @@ def run_one(cfg: Any, out: str) -> int:
     """Run (or resume from ``out``'s newest checkpoint) one trial without Ray."""
     import torch
 
+    from sketchsweep.checks import check_storage
     from sketchsweep.grid import check_batch
-    from sketchsweep.launch import check_storage
     from sketchsweep.runner import check_stored_config, run_stored
     from trainables.pretrain import pretrained_sender
 
@@ -107,7 +107,7 @@ def run_one(cfg: Any, out: str) -> int:
 
 def _PrintingSink(out: str, name: str, total: int) -> Any:
     """A ParquetSink that prints a progress line at every checkpoint (every flush)."""
-    from sketchsweep.progress import duration
+    from sketchsweep.fmt import duration
     from sketchsweep.storage import ParquetSink
 
     class PrintingSink(ParquetSink):

@@ -26,7 +26,7 @@ from typing import Any
 
 import yaml
 
-from trainables.config import SETTING_TABLE, TrialConfig, coerce, field_names, make_config
+from trainables.config import SETTING_TABLE, TrialConfig, check, coerce, field_names, make_config
 from trainables.errors import UserError
 
 BUNDLED_DATASETS = ("emoji40",)
@@ -272,6 +272,7 @@ def _overrides(v: Any, path: str) -> dict[str, Any]:
             )
         try:
             out[k] = coerce(k, x)
+            check(k, out[k])
         except UserError as e:
             raise GridError(f"{path}: overrides: {e}") from None
     return out

@@ -17,6 +17,7 @@ from typing import Any
 
 from ray import tune
 
+from sketchsweep.fmt import duration
 from trainables.columns import flat_trial_name
 
 
@@ -24,18 +25,6 @@ def _fmt(v: Any, spec: str) -> str:
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return "-"
     return format(v, spec)
-
-
-def duration(s: float | None) -> str:
-    """``45s``, ``12m05s``, ``3h07m``; ``-`` for an unknown time."""
-    if s is None or not math.isfinite(s):
-        return "-"
-    s = max(0, round(s))
-    if s < 60:
-        return f"{s}s"
-    if s < 3600:
-        return f"{s // 60}m{s % 60:02d}s"
-    return f"{s // 3600}h{s % 3600 // 60:02d}m"
 
 
 def rate(row: dict[str, Any], result: dict[str, Any]) -> float | None:

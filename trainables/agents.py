@@ -66,7 +66,7 @@ class Embed:
     and GPU). ``tail(feats, train)`` finishes the features at each use (Backbone.tail).
 
     ``autocast``: run the backbone under bf16 autocast on the input's device (what
-    ``build_agents`` sets on CUDA when ``cfg.fast``); tests run the same path on CPU."""
+    ``build_agents`` sets on CUDA when ``cfg.backbone_bf16``); tests run the same path on CPU."""
 
     def __init__(self, backbone: torch.nn.Module, autocast: bool):
         self.backbone = backbone
@@ -120,15 +120,15 @@ def build_agents(
     device: torch.device,
     backbone: torch.nn.Module | None = None,
 ) -> Agents:
-    """The four agents on ``device``. f_R runs under bf16 autocast when ``cfg.fast`` on CUDA,
-    never on CPU, where bf16 is slower (tests switch ``Embed.autocast`` on to check it)."""
+    """The four agents on ``device``. f_R runs under bf16 autocast when ``cfg.backbone_bf16``
+    on CUDA, never on CPU, where bf16 is slower (tests switch ``Embed.autocast`` on)."""
     from trainables.backbones import load_backbone
 
     if backbone is None:
         a = cfg.agent
         backbone = load_backbone(a.backbone, a.backbone_weights, a.feature_dropout, a.backbone_input)
     backbone = fold_batchnorm(backbone).to(device).eval().use_frozen_ops(cfg.agent.frozen_ops)
-    autocast = cfg.fast and device.type == "cuda"
+    autocast = cfg.backbone_bf16 and device.type == "cuda"
     backbone = backbone.to(memory_format=torch.channels_last)
     dim = backbone.feature_dim
     a = cfg.agent

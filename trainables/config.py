@@ -2,13 +2,16 @@
 
 A grid's ``overrides`` and ``sketchsweep trial --set key=value`` address fields by
 their flat name (``batch_size``, ``canvas_size``...): every field name is unique
-across the four dataclasses, and an unknown name is an error.
+across the four dataclasses, and an unknown name is an error. Every field declares its
+domain beside it (``_num``, ``_one_of``, ``_text``, ``_flag``); ``validate`` refuses a value
+outside it in one line, whoever builds the config.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Collection
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -46,147 +49,263 @@ SETTINGS = tuple(SETTING_TABLE)
 the table is a setting like the others (tests/trainables/test_game.py adds one)."""
 
 
+BACKBONE_NAMES = ("efficientnet_lite0", "efficientnet_lite1", "efficientnet_lite2", "vgg16")
+"""The receiver backbones f_R; trainables.backbones.BACKBONES builds each of them."""
+BACKBONE_INPUTS = ("raw_bgr", "imagenet")
+"""How f_R sees its input (trainables.backbones.INPUTS)."""
+SENDER_NORMS = ("batch", "group")
+"""The sender's normalisations: BatchNorm [ref] or GroupNorm (trainables.sender)."""
+SKETCH_METHODS = ("auto", "dataset", "xdog", "canny")
+"""The sender's line drawings f_S (trainables.data.SKETCH_METHODS)."""
+PRETRAIN_WEIGHTS = ("mean", "discounted")
+VALUE_INITS = ("default", "zero")
+DEVICES = ("auto", "cpu", "cuda")
+
+
 class ConfigError(UserError):
     """A configuration value or key that cannot be used; the message names the fix."""
 
 
 @dataclass(frozen=True)
+class Range:
+    """The numbers a numeric field takes: ``lo`` to ``hi`` (None: unbounded), an open end
+    excluded; never NaN or inf, and only integers (not bools) where ``integer``."""
+
+    integer: bool
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+
+    def admits(self, value: Any) -> bool:
+        kinds = int if self.integer else (int, float)
+        if isinstance(value, bool) or not isinstance(value, kinds) or not math.isfinite(value):
+            return False
+        if self.lo is not None and (value <= self.lo if self.lo_open else value < self.lo):
+            return False
+        return self.hi is None or (value < self.hi if self.hi_open else value <= self.hi)
+
+    def describe(self) -> str:
+        kind = "an integer" if self.integer else "a finite number"
+        lo, hi = _show(self.lo), _show(self.hi)
+        if self.lo is not None and self.hi is not None:
+            left, right = "(" if self.lo_open else "[", ")" if self.hi_open else "]"
+            return f"{'an integer' if self.integer else 'a number'} in {left}{lo}, {hi}{right}"
+        if self.lo is not None:
+            return f"{kind} {'>' if self.lo_open else '>='} {lo}"
+        if self.hi is not None:
+            return f"{kind} {'<' if self.hi_open else '<='} {hi}"
+        return kind
+
+    def refusal(self, name: str, value: Any) -> str:
+        return f"{name}: {value!r} is outside its domain: {self.describe()}"
+
+
+@dataclass(frozen=True, eq=False)
+class OneOf:
+    """The strings a choice field takes; ``options`` is read at every check, so a live
+    mapping (SETTING_TABLE) admits the rows added to it."""
+
+    options: Collection[str]
+
+    def admits(self, value: Any) -> bool:
+        return isinstance(value, str) and value in self.options
+
+    def describe(self) -> str:
+        return f"one of {', '.join(self.options)}"
+
+    def refusal(self, name: str, value: Any) -> str:
+        return f"{name}: {value!r} is not allowed: use {self.describe()}"
+
+
+@dataclass(frozen=True)
+class Kind:
+    """Every value of one type: any string (a name or path), or true / false."""
+
+    type: type
+
+    def admits(self, value: Any) -> bool:
+        return isinstance(value, self.type)
+
+    def describe(self) -> str:
+        return "true or false" if self.type is bool else "a string"
+
+    def refusal(self, name: str, value: Any) -> str:
+        return f"{name}: {value!r} is outside its domain: {self.describe()}"
+
+
+Domain = Range | OneOf | Kind
+
+
+def _show(bound: float | None) -> str:
+    return "" if bound is None else f"{bound:g}"
+
+
+def _num(
+    default: float,
+    lo: float | None = None,
+    hi: float | None = None,
+    *,
+    lo_open: bool = False,
+    hi_open: bool = False,
+) -> Any:
+    """A numeric field of ``default``'s type (int or float) taking ``Range(lo, hi)``."""
+    domain = Range(type(default) is int, lo, hi, lo_open, hi_open)
+    return field(default=default, metadata={"domain": domain})
+
+
+def _one_of(default: str, options: Collection[str]) -> Any:
+    """A choice field taking the strings in ``options``."""
+    return field(default=default, metadata={"domain": OneOf(options)})
+
+
+def _text(default: str) -> Any:
+    """A free string field (a name or a path)."""
+    return field(default=default, metadata={"domain": Kind(str)})
+
+
+def _flag(default: bool) -> Any:
+    """A boolean field."""
+    return field(default=default, metadata={"domain": Kind(bool)})
+
+
+@dataclass(frozen=True)
 class GameConfig:
-    setting: str = "complete"
+    setting: str = _one_of("complete", SETTING_TABLE)
     """One of SETTINGS (SPEC section 4)."""
-    gamma: float = 0.85
+    gamma: float = _num(0.85, 0, 1, lo_open=True)
     """Reward discount per sender step, in (0, 1]."""
-    max_steps: int = 7
+    max_steps: int = _num(7, 1)
     """T, the most sender steps of a game (one-step forces 1)."""
-    num_choices: int = 3
+    num_choices: int = _num(3, 2)
     """M, images in the receiver's context."""
-    strokes_per_step: int = 5
+    strokes_per_step: int = _num(5, 1)
     """Strokes the sender emits at every step."""
-    lam: float = 0.95
+    lam: float = _num(0.95, 0, 1)
     """Lambda of the lambda-returns [ref]."""
-    timeout_reward: float = 0.0
+    timeout_reward: float = _num(0.0)
     """Reward of waiting through the last step T - 1, a failed game: [ref] 0 (``-step_cost``);
     -1 prices it as a wrong guess (ours, an experiment; docs/fidelity.md, row "waiting")."""
-    bootstrap_last: bool = True
+    bootstrap_last: bool = _flag(True)
     """Value waiting at the last step T - 1 by gamma v_phi(X_T), drawing one more step for
     X_T [ref], instead of by ``timeout_reward`` (which stays the reward the returns see)."""
-    mask_ended: bool = False
+    mask_ended: bool = _flag(False)
     """Leave the steps after a game ended out of the actor's and value's means (ours, an
     experiment). [ref] averages over every (game, step) recorded, an ended game's wait valued
     gamma v_phi at that step."""
-    must_choose_last: bool = False
+    must_choose_last: bool = _flag(False)
     """max-step and retrieve: the receiver must choose at the last step (ours, an experiment).
     [ref] samples its real M + 1 probabilities there, so it may still wait: a failed game."""
-    sender_image_distinct: bool = False
+    sender_image_distinct: bool = _flag(False)
     """The sender's image is never the context's target image (ours, an experiment; SPEC
     section 1). [ref] draws both from the class's images apart: the same one time in n."""
 
 
 @dataclass(frozen=True)
 class DataConfig:
-    dataset: str = "emoji40"
+    dataset: str = _text("emoji40")
     """'emoji40' (bundled) or a path to a Sketchy, reference-layout or class-folder tree."""
-    sketch: str = "auto"
+    sketch: str = _one_of("auto", SKETCH_METHODS)
     """Sender's f_S: 'auto' (dataset sketch if shipped, else xdog), 'dataset', 'xdog' or 'canny'."""
-    train_classes: int = 30
+    train_classes: int = _num(30, 2)
     """Training classes (seen and unseen-instance games)."""
-    unseen_classes: int = 10
+    unseen_classes: int = _num(10, 2)
     """Held-out classes (unseen-class games)."""
-    seen_per_class: int = 10
+    seen_per_class: int = _num(10, 1)
     """Training images per training class."""
-    unseen_per_class: int = 10
+    unseen_per_class: int = _num(10, 1)
     """Unseen-instance images per training class."""
-    unseen_class_per_class: int = 10
+    unseen_class_per_class: int = _num(10, 1)
     """Images per held-out class."""
-    split_seed: int = 0
+    split_seed: int = _num(0, 0)
     """Seed of the class/instance split and of the fixed test games (not the trial seed)."""
 
 
 @dataclass(frozen=True)
 class AgentConfig:
-    canvas_size: int = 128
+    canvas_size: int = _num(128, 16)
     """Canvas and image side in pixels."""
-    backbone: str = "vgg16"
+    backbone: str = _one_of("vgg16", BACKBONE_NAMES)
     """Receiver's frozen f_R: 'vgg16' [ref], 'efficientnet_lite0', or the larger
     'efficientnet_lite1' / 'efficientnet_lite2' (extra ``lite``; ours, an experiment)."""
-    backbone_weights: str = ""
+    backbone_weights: str = _text("")
     """File with the backbone's weights ('' = the backbone's default place)."""
-    embed_dim: int = 100
+    embed_dim: int = _num(100, 1)
     """Width of the bias-free K/Q projections and of the value-net projections [ref]."""
-    backbone_input: str = "raw_bgr"
+    backbone_input: str = _one_of("raw_bgr", BACKBONE_INPUTS)
     """How f_R sees images and canvases: 'raw_bgr' [ref] (BGR, [0, 1], no mean/std) or
     'imagenet' (RGB with ImageNet mean/std, what the backbone was trained on; ours)."""
-    feature_dropout: float = 0.5
+    feature_dropout: float = _num(0.5, 0, 1, hi_open=True)
     """Dropout p on f_R's features in every training forward, fresh at each use [ref: VGG16's
     fc6 and fc7 dropout, on because the agents train in train mode]; off at evaluation. On
     EfficientNet it drops the pooled features, which [ref] has no counterpart of."""
-    scale_logits: bool = False
+    scale_logits: bool = _flag(False)
     """Multiply the receiver's logits by 1/sqrt(embed_dim) (ours, an experiment); [ref]: the
     raw dot product."""
-    wait_bias: float = 0.0
+    wait_bias: float = _num(0.0)
     """Constant added to the receiver's wait logit (ours, an experiment; 0 = SPEC and [ref]).
     Below 0 the untrained receiver prefers to choose; see docs/results.md for what that does
     under ``bootstrap_last``."""
-    frozen_ops: bool = True
+    frozen_ops: bool = _flag(True)
     """Back-propagate through f_R without storing its layers' inputs (trainables/frozen.py):
     the same gradients bit for bit, a third of the memory (engineering, not science; false
     only to measure what it saves: ``scripts/ab_frozen_ops.py``)."""
-    sender_width: int = 64
+    sender_width: int = _num(64, 1)
     """Channels of the sender's first ResNet-18 stage (64 = ResNet-18)."""
-    sender_noise: float = 0.0
+    sender_noise: float = _num(0.0, 0)
     """Std of the sender's Gaussian exploration in training (ours, an experiment); [ref]'s
     noise flag defaults to off and its commands never set it. Always 0 at test."""
-    sender_norm: str = "batch"
+    sender_norm: str = _one_of("batch", SENDER_NORMS)
     """The sender's normalisation: 'batch' [ref] (BatchNorm, trained in pretraining, frozen in
     the game) or 'group' (GroupNorm; ours)."""
-    line_width: float = 1.0
+    line_width: float = _num(1.0, 0, lo_open=True)
     """Stroke half-width in pixels of a 128 px canvas (scaled with the canvas)."""
-    curve_samples: int = 16
+    curve_samples: int = _num(16, 2)
     """At least this many points sampled along each Bezier stroke; the renderer takes more
     where the canvas needs them to keep strokes unbroken (render.min_samples: 61 at 64 px,
     121 at 128 px)."""
-    pretrain_iterations: int = 3000
+    pretrain_iterations: int = _num(3000, 1)
     """Sender pretraining iterations (to draw the line drawing stroke by stroke)."""
-    pretrain_batch: int = 32
+    pretrain_batch: int = _num(32, 1)
     """Sender pretraining batch size."""
-    pretrain_weights: str = "mean"
+    pretrain_weights: str = _one_of("mean", PRETRAIN_WEIGHTS)
     """How pretraining weights the canvas distances d_1..d_T of the T steps: ``mean`` (ours:
     every step's canvas alike) or ``discounted`` (Learning to Paint's return of the per-step
     improvements, discount 0.95, which puts 0.74 of the weight on the final canvas)."""
-    pretrain_lr: float = 1e-3
+    pretrain_lr: float = _num(1e-3, 0, lo_open=True)
     """Peak Adam lr of the sender's pretraining, on a cosine schedule to 0 over its iterations."""
-    pretrain_seed: int = 1234
+    pretrain_seed: int = _num(1234, 0)
     """Seed of the sender's pretraining (its init, batches and flips; not the trial seed: one
     sender serves every seed of a sweep)."""
-    pretrain_threads: int = 1
+    pretrain_threads: int = _num(1, 1)
     """Torch CPU threads of the sender's pretraining, whoever starts it. The pretrained
     weights depend on the thread count (float sums in another order, then 300 Adam steps
     apart), so one fixed count makes ``trial``, ``launch`` and ``pretrain-sender`` agree
     on one machine (GroupNorm, 1 stroke: held-out f1 0.741 with 1 thread, 0.714 with 2)."""
-    value_init: str = "default"
+    value_init: str = _one_of("default", VALUE_INITS)
     """v_phi's output layer at init: 'default' [ref] (PyTorch's) or 'zero' (ours, an
     experiment: v_phi = 0 at the start for every seed; docs/results.md)."""
 
 
 @dataclass(frozen=True)
 class OptimConfig:
-    iterations: int = 30000
+    iterations: int = _num(30000, 1)
     """Training iterations (paper 30k; [ref] 50k)."""
-    batch_size: int = 64
+    batch_size: int = _num(64, 1)
     """Games per iteration."""
-    lr: float = 1e-4
+    lr: float = _num(1e-4, 0, lo_open=True)
     """Adam learning rate of the receiver and the value net."""
-    sender_lr: float = 1e-4
+    sender_lr: float = _num(1e-4, 0, lo_open=True)
     """Adam learning rate the sender warms up to."""
-    warmup: int = 2000
+    warmup: int = _num(2000, 0)
     """Sender lr warms up linearly from 0 over this many iterations (not in sender-fixed)."""
-    decay_every: int = 1000
+    decay_every: int = _num(1000, 1)
     """After warmup, lr *= decay ** ((i - warmup) / decay_every)."""
-    sender_decay: float = 0.99
+    sender_decay: float = _num(0.99, 0, 1, lo_open=True)
     """Sender lr decay base [ref]."""
-    receiver_decay: float = 0.95
+    receiver_decay: float = _num(0.95, 0, 1, lo_open=True)
     """Receiver lr decay base [ref]; the paper says 0.99."""
-    receiver_lr_floor: float = 5e-6
+    receiver_lr_floor: float = _num(5e-6, 0, lo_open=True)
     """Receiver lr decays only while above this [ref]."""
 
 
@@ -196,22 +315,24 @@ class TrialConfig:
     data: DataConfig = field(default_factory=DataConfig)
     agent: AgentConfig = field(default_factory=AgentConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
-    seed: int = 0
+    seed: int = _num(0, 0)
     """Trial seed: initial weights, batches, exploration."""
-    val_every: int = 100
+    val_every: int = _num(100, 1)
     """Validate (10 random batches, and the k-step probe) every this many iterations."""
-    val_batches: int = 10
+    val_batches: int = _num(10, 1)
     """Random batches per validation."""
-    test_every: int = 1000
+    test_every: int = _num(1000, 1)
     """Play the three fixed test sets every this many iterations (and at the end)."""
-    flush_every: int = 100
+    flush_every: int = _num(100, 1)
     """Write the buffered metrics and a checkpoint every this many iterations."""
-    device: str = "auto"
+    device: str = _one_of("auto", DEVICES)
     """'auto' (cuda if present), 'cpu' or 'cuda'."""
-    threads: int = 1
+    threads: int = _num(1, 1)
     """Torch CPU threads of this trial."""
-    fast: bool = True
-    """bf16 autocast of f_R on CUDA (float32 on CPU regardless; channels_last always)."""
+    backbone_bf16: bool = _flag(False)
+    """Run f_R's frozen trunk under bf16 autocast on CUDA (ours, engineering: faster, with
+    bf16's rounding in the features and in the sender's gradient through them); [ref] and
+    the default: float32. Float32 on CPU regardless."""
 
     @property
     def rules(self) -> Setting:
@@ -342,54 +463,34 @@ def make_config(preset: str = "quick", **overrides: Any) -> TrialConfig:
     return cfg
 
 
+RENAMED = {"fast": "backbone_bf16"}
+"""Fields under their old names, as configs written before the rename hold them."""
+
+
 def from_flat(flat: dict[str, Any]) -> TrialConfig:
-    """Inverse of ``TrialConfig.to_flat`` (no preset applied)."""
-    return make_config("paper", **{k: v for k, v in flat.items()})
+    """Inverse of ``TrialConfig.to_flat`` (no preset applied); old field names are read
+    under their new ones."""
+    return make_config("paper", **{RENAMED.get(k, k): v for k, v in flat.items()})
+
+
+def domain(name: str) -> Domain:
+    """The domain declared beside flat field ``name``."""
+    for cls in [TrialConfig, *_SECTIONS.values()]:
+        for f in fields(cls):
+            if f.name == name and "domain" in f.metadata:
+                return f.metadata["domain"]
+    raise KeyError(name)
+
+
+def check(name: str, value: Any) -> None:
+    """ConfigError (one line: the field, the value, what is allowed) unless ``value`` lies in
+    the domain of flat field ``name``."""
+    d = domain(name)
+    if not d.admits(value):
+        raise ConfigError(d.refusal(name, value))
 
 
 def validate(cfg: TrialConfig) -> None:
-    g, o = cfg.game, cfg.optim
-    if g.setting not in SETTING_TABLE:
-        raise ConfigError(
-            f"unknown setting {g.setting!r}: use one of {', '.join(SETTING_TABLE)}"
-        )
-    if not (isinstance(g.gamma, float) and math.isfinite(g.gamma) and 0 < g.gamma <= 1):
-        raise ConfigError(f"gamma {g.gamma!r} is outside (0, 1]")
-    for name in (
-        "iterations",
-        "batch_size",
-        "max_steps",
-        "num_choices",
-        "strokes_per_step",
-        "val_every",
-        "val_batches",
-        "test_every",
-        "flush_every",
-        "threads",
-        "pretrain_threads",
-    ):
-        v = cfg.to_flat()[name]
-        if v <= 0:
-            raise ConfigError(f"{name} must be a positive integer, got {v}")
-    if o.warmup < 0:
-        raise ConfigError(f"warmup must be >= 0, got {o.warmup}")
-    if cfg.agent.pretrain_weights not in ("mean", "discounted"):
-        raise ConfigError(
-            f"pretrain_weights {cfg.agent.pretrain_weights!r}: use mean or discounted")
-    if cfg.agent.value_init not in ("default", "zero"):
-        raise ConfigError(f"value_init {cfg.agent.value_init!r}: use default or zero")
-    if cfg.agent.pretrain_lr <= 0:
-        raise ConfigError(f"pretrain_lr must be positive, got {cfg.agent.pretrain_lr}")
-    if cfg.agent.sender_norm not in ("batch", "group"):
-        raise ConfigError(f"sender_norm {cfg.agent.sender_norm!r}: use batch or group")
-    if cfg.agent.backbone_input not in ("raw_bgr", "imagenet"):
-        raise ConfigError(
-            f"backbone_input {cfg.agent.backbone_input!r}: use raw_bgr or imagenet")
-    if not 0 <= cfg.agent.feature_dropout < 1:
-        raise ConfigError(f"feature_dropout must be in [0, 1), got {cfg.agent.feature_dropout}")
-    if cfg.agent.canvas_size < 16:
-        raise ConfigError(f"canvas_size must be at least 16, got {cfg.agent.canvas_size}")
-    if cfg.data.sketch not in ("auto", "dataset", "xdog", "canny"):
-        raise ConfigError(f"sketch {cfg.data.sketch!r}: use auto, dataset, xdog or canny")
-    if cfg.device not in ("auto", "cpu", "cuda"):
-        raise ConfigError(f"device {cfg.device!r}: use auto, cpu or cuda")
+    """ConfigError naming the first field of ``cfg`` outside its domain."""
+    for name, value in cfg.to_flat().items():
+        check(name, value)

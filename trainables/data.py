@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from trainables.columns import SPLITS  # re-exported: data.SPLITS
-from trainables.config import DataConfig
+from trainables.config import SKETCH_METHODS, DataConfig
 from trainables.errors import DataError  # re-exported
 from trainables.layouts import plan_of
 from trainables.mirror import is_uri
@@ -30,9 +30,6 @@ __all__ = [  # the data API; its parts live in layouts.py, splits.py and testgam
     "EMOJI40_TRAIN", "NUM_CHOICES", "PAPER_TRAIN", "PAPER_UNSEEN", "SPLITS", "DataError",
     "Dataset", "Split", "describe", "load_dataset", "sketch_of", "test_games", "test_games_path",
 ]  # fmt: skip
-
-
-SKETCH_METHODS = ("auto", "dataset", "xdog", "canny")
 
 
 @dataclass

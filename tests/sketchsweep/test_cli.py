@@ -45,12 +45,12 @@ def test_parse_sets():
 @pytest.mark.parametrize(
     "argv,message",
     [
-        (["--setting", "compleat"], "unknown setting 'compleat'"),
+        (["--setting", "compleat"], "setting: 'compleat' is not allowed: use one of complete,"),
         (["--set", "batchsize=3"], "unknown config field(s) batchsize"),
         (["--set", "batch_size=lots"], "batch_size: 'lots' is not an integer"),
         (["--set", "seed=3"], "--set seed=... and --seed both given"),
-        (["--gamma", "1.5"], "gamma 1.5 is outside (0, 1]"),
-        (["--iterations", "0"], "iterations must be a positive integer"),
+        (["--gamma", "1.5"], "gamma: 1.5 is outside its domain: a number in (0, 1]"),
+        (["--iterations", "0"], "iterations: 0 is outside its domain: an integer >= 1"),
         (["--dataset", "/no/such/folder"], "dataset '/no/such/folder' does not exist"),
         (["--dataset", "nosuch://b/ds"], "dataset nosuch://b/ds is not readable: Unrecognized"),
     ],

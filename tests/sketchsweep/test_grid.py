@@ -65,8 +65,14 @@ def test_normalised_and_diff():
 
 def test_examples_are_valid():
     root = Path(__file__).parents[2] / "examples"
-    quick, paper, gamma = (load(str(root / f"{n}.yaml")) for n in ("quick", "paper", "gamma"))
-    assert quick.settings == SETTINGS and len(quick.trials()) == 6
+    quick, paper, gamma, table1 = (
+        load(str(root / f"{n}.yaml")) for n in ("quick", "paper", "gamma", "table1"))
+    assert list(quick.settings) == ["complete", "one-step"] and len(quick.trials()) == 2
+    # the quick start runs the preset's first 700 iterations of its schedule
+    assert all(c.optim.iterations == 700 for c in quick.trials())
+    assert {k: v for k, v in quick.trials()[0].to_flat().items() if k != "iterations"} == {
+        k: v for k, v in make_config("quick").to_flat().items() if k != "iterations"}
+    assert table1.settings == SETTINGS and len(table1.trials()) == 6 * 3
     assert len(paper.trials()) == 5 * 5 and paper.resources == {"cpu": 4.0, "gpu": 0.25}
     assert {(c.game.setting, c.game.gamma) for c in gamma.trials()} == {
         ("complete", 0.85),
@@ -104,8 +110,8 @@ BAD = [
     ({"overrides": {"batchsize": 8}}, "overrides: unknown config field 'batchsize': valid fields"),
     ({"overrides": {"batch_size": "big"}}, "overrides: batch_size: 'big' is not an integer"),
     ({"overrides": {"seed": 3}}, "overrides: seed is set by the grid key 'seeds'"),
-    ({"overrides": {"iterations": 0}}, "iterations must be a positive integer, got 0"),
-    ({"overrides": {"sketch": "pencil"}}, "sketch 'pencil'"),
+    ({"overrides": {"iterations": 0}}, "overrides: iterations: 0 is outside its domain"),
+    ({"overrides": {"sketch": "pencil"}}, "overrides: sketch: 'pencil' is not allowed: use one of"),
     ({"resources": {"cpu": -1}}, "resources: cpu -1 is negative"),
     ({"resources": {"gpu": "lots"}}, "resources: gpu 'lots' is not a number"),
     ({"resources": {"tpu": 1}}, "resources: unknown key(s) tpu: allowed keys are cpu, gpu"),

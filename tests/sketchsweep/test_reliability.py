@@ -279,7 +279,7 @@ def test_trial_out_resumes_before_a_truncated_part_and_rewrites_its_rows(
 
 BAD = [
     # (grid keys, overrides on top of TINY, message)
-    ({}, {"iterations": -5}, "iterations must be a positive integer, got -5"),
+    ({}, {"iterations": -5}, "iterations: -5 is outside its domain: an integer >= 1"),
     (
         {},
         {"batch_size": 7},

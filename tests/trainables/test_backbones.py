@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import time
 
 import numpy as np
@@ -143,7 +144,9 @@ def _saved_bytes(fn, net) -> int:
 
 # plain autograd keeps: lite0 every conv input and ReLU6 input; vgg16 (in-place ReLUs) each
 # conv's input and each pool's input and indices. Ours: the ReLU inputs and pool indices.
-@pytest.mark.parametrize("name,size,frac", [("efficientnet_lite0", 64, 0.4), ("vgg16", 32, 0.95)])
+# (lite0 at 64 px: plain 8.9 MB, ours 4.0; plain kept 11.0 MB while every convolution padded
+# a copy of its input first.)
+@pytest.mark.parametrize("name,size,frac", [("efficientnet_lite0", 64, 0.5), ("vgg16", 32, 0.95)])
 def test_frozen_backward_stores_less_and_gives_the_same_gradients(name, size, frac):
     """Backbone.forward under frozen_ops (config ``frozen_ops: true``) against plain autograd
     (false): the input gradient, bit for bit, for far less (BatchNorm folded first, as
@@ -185,3 +188,27 @@ def test_frozen_ops_leave_trainable_layers_alone():
     lin(torch.nn.functional.relu6(conv(x)).mean((2, 3))).sum().backward()
     got = [p.grad for p in (*conv.parameters(), *lin.parameters())] + [x.grad]
     assert all(torch.equal(a, b) for a, b in zip(ref, got))
+
+
+@pytest.mark.parametrize("size", [64, 65])
+def test_symmetric_same_padding_is_bit_identical(lite0, size):
+    """Padding given to the convolution where it is symmetric gives the package's features
+    and input gradients bit for bit (65 px: odd sizes pad on one side, the package's way)."""
+    from efficientnet_lite_pytorch.utils import Conv2dDynamicSamePadding
+
+    from trainables.backbones import _SymmetricSamePadConv
+
+    ours = lite0
+    assert sum(type(m) is _SymmetricSamePadConv for m in ours.modules()) == 49
+    theirs = copy.deepcopy(ours)
+    for m in theirs.modules():
+        if type(m) is _SymmetricSamePadConv:
+            m.__class__ = Conv2dDynamicSamePadding
+    x = torch.rand(4, 3, size, size, generator=torch.Generator().manual_seed(0))
+    outs = []
+    for net in (ours, theirs):
+        xi = x.clone().requires_grad_(True)
+        f = net.trunk(xi)
+        (f * torch.linspace(-1, 1, f.numel()).view_as(f)).sum().backward()
+        outs.append((f.detach(), xi.grad))
+    assert torch.equal(outs[0][0], outs[1][0]) and torch.equal(outs[0][1], outs[1][1])

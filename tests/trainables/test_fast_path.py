@@ -33,3 +33,15 @@ def test_train_step_under_autocast_matches_float32(toy_dataset):
         assert abs(a["value_loss"] - b["value_loss"]) < 0.05, (a, b)
     # and the sender got a finite gradient through the bf16 backbone
     assert all(torch.isfinite(p).all() for p in fast.agents.sender.parameters())
+
+
+def test_bf16_is_a_named_field_off_by_default():
+    """The paper preset runs f_R in float32, as the reference; an old config's ``fast`` is
+    read as ``backbone_bf16``."""
+    from trainables.config import from_flat, make_config
+
+    assert make_config("paper").backbone_bf16 is False
+    assert make_config("quick").backbone_bf16 is False
+    flat = make_config("paper").to_flat()
+    del flat["backbone_bf16"]
+    assert from_flat({**flat, "fast": True}).backbone_bf16 is True

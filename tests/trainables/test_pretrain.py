@@ -97,7 +97,7 @@ def test_pretraining_runs_on_pretrain_threads_whatever_the_caller_set(
 
 
 def test_pretrain_threads_must_be_positive():
-    with pytest.raises(ConfigError, match="pretrain_threads must be a positive integer, got 0"):
+    with pytest.raises(ConfigError, match="pretrain_threads: 0 is outside its domain: an integer"):
         make_config("quick", pretrain_threads=0)
-    with pytest.raises(ConfigError, match="pretrain_lr must be positive"):
+    with pytest.raises(ConfigError, match="pretrain_lr: 0.0 is outside its domain: a finite"):
         make_config("quick", pretrain_lr=0)
