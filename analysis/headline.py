@@ -1,0 +1,89 @@
+"""The headline numbers of an experiment, trial by trial: what docs/results.md reports.
+
+For each trial: the last evaluation point's accuracy on the three test splits and its steps on
+the seen games, and whether its training steps rose then fell (the paper's Fig. 3b): the
+peak of the ``window``-iteration rolling mean of ``train_steps`` stands at least ``margin``
+steps above both its first and its last window. ``python -m analysis.headline DIR`` prints the
+table; tests/test_results_data.py rebuilds docs/results.md's tables from the committed
+Parquet with it.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+from analysis.aggregate import setting_rank
+from analysis.load import load
+
+WINDOW = 25
+MARGIN = 0.5
+
+
+def rise_and_fall(steps: pd.Series, window: int = WINDOW) -> tuple[float, float, float]:
+    """(first, peak, last) of the ``window``-iteration rolling mean of a trial's steps,
+    ``steps`` indexed by iteration in order."""
+    rolled = steps.rolling(window).mean().dropna()
+    if rolled.empty:
+        return float("nan"), float("nan"), float("nan")
+    return float(rolled.iloc[0]), float(rolled.max()), float(rolled.iloc[-1])
+
+
+def headline(path: str | Path, window: int = WINDOW, margin: float = MARGIN) -> pd.DataFrame:
+    """One row per trial of the experiment at ``path``, in the paper's order of settings."""
+    res = load(path)
+    rows = []
+    for trial, ev in res.evals.groupby("trial"):
+        last = ev[ev["iteration"] == ev["iteration"].max()].set_index("split")
+        m = res.metrics[res.metrics["trial"] == trial].sort_values("iteration")
+        first, peak, end = rise_and_fall(m.set_index("iteration")["train_steps"], window)
+        rows.append({
+            "trial": trial,
+            "setting": last["setting"].iloc[0],
+            "seed": int(last["seed"].iloc[0]),
+            "gamma": float(last["gamma"].iloc[0]),
+            "iteration": int(last["iteration"].iloc[0]),
+            "seen": float(last.loc["seen", "acc"]),
+            "unseen_instance": float(last.loc["unseen_instance", "acc"]),
+            "unseen_class": float(last.loc["unseen_class", "acc"]),
+            "steps": float(last.loc["seen", "steps"]),
+            "steps_first": first,
+            "steps_peak": peak,
+            "steps_last": end,
+            "rise_and_fall": bool(peak - first >= margin and peak - end >= margin),
+        })
+    out = pd.DataFrame(rows)
+    if out.empty:
+        return out
+    out["_rank"] = out["setting"].map(setting_rank)
+    return out.sort_values(["_rank", "gamma", "seed"]).drop(columns="_rank").reset_index(drop=True)
+
+
+def to_markdown(table: pd.DataFrame) -> str:
+    """The table as docs/results.md shows it: accuracies in %, steps to two decimals."""
+    head = ("| setting | seed | iteration | seen % | unseen instance % | unseen class % | "
+            "steps (seen) | train steps: first / peak / last | rose then fell |")
+    lines = [head, "|" + "---|" * 9]
+    for r in table.itertuples():
+        lines.append(
+            f"| {r.setting} | {r.seed} | {r.iteration} | {100 * r.seen:.1f} | "
+            f"{100 * r.unseen_instance:.1f} | {100 * r.unseen_class:.1f} | {r.steps:.2f} | "
+            f"{r.steps_first:.2f} / {r.steps_peak:.2f} / {r.steps_last:.2f} | "
+            f"{'yes' if r.rise_and_fall else 'no'} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 1:
+        print("usage: python -m analysis.headline EXPERIMENT_DIR", file=sys.stderr)
+        return 2
+    print(to_markdown(headline(args[0])))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

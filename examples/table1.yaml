@@ -1,0 +1,15 @@
+# The paper's Table 1 on the bundled data: every setting, three seeds, the quick preset.
+# 18 trials, one a core (a trial's time on this project's 2-core machine is in
+# docs/results.md); run it in parts by stopping (Ctrl-C) and relaunching, which resumes.
+#   python -m sketchsweep launch examples/table1.yaml
+#   python -m sketchsweep analyze results/table1
+name: table1
+storage: results
+settings: [complete, max-step, sender-fixed, one-step, retrieve, cumulative]
+seeds: [0, 1, 2]
+gammas: [0.85]
+preset: quick
+dataset: emoji40
+overrides: {}
+resources: {cpu: 1, gpu: 0}
+max_failures: 1
