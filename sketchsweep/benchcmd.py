@@ -39,6 +39,12 @@ def add_parser(subparsers) -> None:
     q.add_argument("--threads", type=int, help="torch CPU threads (default 1)")
     q.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config field")
     q.add_argument(
+        "--state",
+        metavar="DIR_OR_FILE",
+        help="time the iteration of this checkpoint (a state_*.pt, a trial's checkpoint folder "
+        "or a one-trial experiment) beside the fresh pair; its config replaces --preset's",
+    )
+    q.add_argument(
         "--scale-batches",
         default=SCALE_BATCHES,
         help=f"batch sizes of the scaling table (default {SCALE_BATCHES}; '' = none)",
@@ -70,7 +76,16 @@ def run(args: argparse.Namespace) -> int:
         if args.device == "auto" and torch.cuda.is_available()
         else ("cpu" if args.device == "auto" else args.device),
     )
-    cfg = make_config(args.preset, **sets)
+    state = None
+    if args.state:
+        from trainables.bench.measure import read_state, state_config
+
+        state = read_state(args.state)
+        cfg = state_config(state, **{k: sets[k] for k in ("threads", "device")})
+        if set(sets) - {"threads", "device"}:
+            raise UserError("--state takes its config from the checkpoint: drop --set")
+    else:
+        cfg = make_config(args.preset, **sets)
     repeats = args.repeats or (10 if cfg.device == "cuda" else 3)
     if repeats < 1:
         raise UserError(f"--repeats {repeats}: use at least 1")
@@ -79,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     threads = torch.get_num_threads()
     torch.set_num_threads(cfg.threads)
     try:
-        result = bench(cfg, args.preset, repeats, batches, canvases)
+        result = bench(cfg, args.preset, repeats, batches, canvases, state=state)
     finally:
         torch.set_num_threads(threads)  # main() runs in-process (tests)
     print(json.dumps(result) if args.json else format_report(result), flush=True)

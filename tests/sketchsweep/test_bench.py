@@ -7,11 +7,16 @@ import contextlib
 import io
 import json
 
+import pytest
+from sketchsweep_fakes import TINY
+
 from sketchsweep.benchcmd import main
+from sketchsweep.cli import main as cli_main
 from trainables.bench import allpairs_stroke_maps
 
 # Dropout off: the two iterations draw their masks in a different order.
-TOY = ["canvas_size=32", "batch_size=4", "sender_width=8", "curve_samples=8", "feature_dropout=0"]
+TOY = ["canvas_size=32", "batch_size=4", "sender_width=8", "curve_samples=8", "feature_dropout=0",
+       "pretrain_iterations=2"]
 
 
 def _bench(*extra: str) -> dict:
@@ -44,6 +49,11 @@ def test_bench_json_matches_straightforward_and_has_every_number():
     assert sum(v["pct"] for v in r["split"].values()) >= 99  # > 100 only if 'other' is clipped
     assert all(v["s"] >= 0 for v in r["split"].values())
     assert [(s["canvas"], s["batch"]) for s in r["scaling"]] == [(32, 2), (32, 4)]
+    # beside the fresh pair, the pretrained sender at iteration 0, per sender step drawn
+    t = r["trained"]
+    assert t["iteration"] == 0 and 1 <= t["steps_drawn"] <= 8 and t["s_per_step_drawn"] > 0
+    assert t["iter_time_s"] == pytest.approx(t["s_per_step_drawn"] * t["steps_drawn"], rel=0.5)
+    assert r["s_per_step_drawn"] > 0
     assert all(s["iter_time_s"] > 0 and 1 <= s["steps_drawn"] <= 7 for s in r["scaling"])
 
 
@@ -79,3 +89,22 @@ def test_bench_bad_arguments_exit_2(capsys):
     assert main(["--set", "no_such_field=1"]) == 2
     assert "no_such_field" in capsys.readouterr().err
     assert main(["--scale-batches", "a,b"]) == 2
+
+
+@pytest.mark.slow
+def test_bench_times_a_trials_checkpoint(tmp_path, toy_dataset, capsys):
+    """``--state``: the checkpoint's own config and pair, at the checkpoint's iteration."""
+    out = tmp_path / "exp"
+    sets = [a for k, v in TINY.items() for a in ("--set", f"{k}={v}")]
+    assert cli_main(["trial", "--setting", "complete", "--seed", "0", "--gamma", "0.85",
+                     "--dataset", str(toy_dataset), *sets, "--out", str(out)]) == 0
+    capsys.readouterr()
+    argv = ["--json", "--repeats", "1", "--device", "cpu", "--scale-batches", ""]
+    assert main([*argv, "--state", str(out)]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["trained"]["iteration"] == TINY["iterations"]
+    assert r["config"]["canvas_size"] == TINY["canvas_size"]
+    assert main([*argv, "--state", str(tmp_path / "nowhere")]) == 2
+    assert "no such file or folder" in capsys.readouterr().err
+    assert main([*argv, "--state", str(out), "--set", "batch_size=2"]) == 2
+    assert "--state takes its config from the checkpoint" in capsys.readouterr().err

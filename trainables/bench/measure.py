@@ -82,6 +82,77 @@ def _time_steps(trial, repeats: int) -> tuple[list[tuple], list[float], list[dic
     return states, times, outs, drawn
 
 
+def read_state(path: str) -> bytes:
+    """A trial's checkpoint: a ``state_*.pt`` file, a trial's checkpoint folder, or an
+    experiment folder holding one trial (its newest intact checkpoint)."""
+    from pathlib import Path
+
+    from trainables.columns import CHECKPOINT_FILE
+    from trainables.errors import UserError
+
+    p = Path(path)
+    if p.is_file():
+        return p.read_bytes()
+    if not p.is_dir():
+        raise UserError(f"--state {path}: no such file or folder: give a checkpoint "
+                        "(checkpoints/<trial>/state_*.pt) or its experiment folder")
+    folders = [p] if any(CHECKPOINT_FILE.match(f.name) for f in p.iterdir()) else sorted(
+        d for d in (p / "checkpoints").glob("*") if d.is_dir())
+    if len(folders) != 1:
+        names = ", ".join(d.name for d in folders) or "none"
+        raise UserError(f"--state {path}: {len(folders)} trials with checkpoints ({names}): "
+                        "give one trial's folder, e.g. <experiment>/checkpoints/<trial>")
+    files = sorted(f for f in folders[0].iterdir() if CHECKPOINT_FILE.match(f.name))
+    if not files:
+        raise UserError(f"--state {path}: no checkpoint in {folders[0]}")
+    return files[-1].read_bytes()
+
+
+def state_config(state: bytes, **sets):
+    """The config a checkpoint was trained with, with ``sets`` (device, threads) applied."""
+    import torch
+
+    from trainables.config import from_flat
+
+    st = torch.load(io.BytesIO(state), map_location="cpu", weights_only=False)
+    return from_flat({**st["config"], **sets})
+
+
+def trained_timing(cfg, backbone, ds, repeats: int, state: bytes | None, notes: list[str]):
+    """What a real trial pays: its pretrained sender, restored from ``state`` (a checkpoint)
+    if given, else at iteration 0; iteration time, sender steps drawn and time per step."""
+    from trainables.pretrain import pretrained_sender
+    from trainables.trainable import Trial
+
+    trial = Trial(cfg, sender_init=pretrained_sender(cfg, dataset=ds), dataset=ds,
+                  backbone=copy.deepcopy(backbone))
+    if state is not None:
+        trial.load_bytes(state)
+    it0, start = trial.iteration, snapshot(trial)
+    trial.train_step()  # warm-up
+    restore(trial, start)
+    times, drawn, steps = [], [], []
+    for _ in range(repeats):  # each from the same state: the trial's own next iteration
+        restore(trial, start)
+        with count_sender_calls(trial) as n:
+            dt, out = timed(trial.train_step, trial.device)
+        times.append(dt)
+        drawn.append(n[0])
+        steps.append(out["train_steps"])
+    notes.append(
+        "trained: the pretrained sender "
+        + (f"and the checkpoint's pair at iteration {it0}" if state is not None
+           else "and a fresh receiver at iteration 0")
+        + "; each repeat replays the same next iteration from that state")
+    return {
+        "iteration": it0,
+        "iter_time_s": statistics.median(times),
+        "steps_drawn": statistics.median(drawn),
+        "game_steps": statistics.median(steps),
+        "s_per_step_drawn": statistics.median(t / d for t, d in zip(times, drawn)),
+    }
+
+
 def compare_straightforward(trial, images, states: list[tuple], outs: list[dict]) -> dict[str, Any]:
     """From each state, our train_step and the straightforward one, timed back to back.
 
@@ -153,7 +224,8 @@ def scaling(cfg, backbone, trial, batches, canvases, repeats: int) -> list[dict[
     return rows
 
 
-def bench(cfg, preset: str, repeats: int, batches, canvases, log=None) -> dict[str, Any]:
+def bench(cfg, preset: str, repeats: int, batches, canvases, log=None,
+          state: bytes | None = None) -> dict[str, Any]:
     """Every measurement of the module docstring, as one JSON-ready dict."""
     import torch
 
@@ -188,6 +260,9 @@ def bench(cfg, preset: str, repeats: int, batches, canvases, log=None) -> dict[s
     res["iter_time_s"] = statistics.median(times)
     res["iters_per_s"] = 1 / res["iter_time_s"]
     res["steps_drawn"] = statistics.median(drawn)
+    res["s_per_step_drawn"] = statistics.median(t / d for t, d in zip(times, drawn))
+    log("a trained state: " + ("the checkpoint given" if state else "the pretrained sender"))
+    res["trained"] = trained_timing(cfg, backbone, ds, repeats, state, notes)
     gen = torch.Generator().manual_seed(cfg.seed + 12345)
     batch = trial.make_batch("seen", *trial.sample_games("seen", cfg.optim.batch_size, gen))
     t_eval = median_time(lambda: trial.play(batch), dev, repeats)

@@ -5,6 +5,11 @@ from __future__ import annotations
 from typing import Any
 
 
+def _trained_label(t: dict[str, Any]) -> str:
+    it = t["iteration"]
+    return f"checkpoint at iteration {it}" if it else "pretrained sender, iteration 0"
+
+
 def format_report(r: dict[str, Any]) -> str:
     sf, rd = r["straightforward"], r["renderer"]
     c = r["config"]
@@ -15,8 +20,14 @@ def format_report(r: dict[str, Any]) -> str:
         f"sender_width {c['sender_width']}, curve_samples {c['curve_samples']}, "
         f"setting {c['setting']}",
         "",
-        f"ours: {r['iters_per_s']:.3f} it/s ({r['iter_time_s'] * 1e3:.0f} ms/iteration, "
-        f"median {r['steps_drawn']:g} sender steps drawn); evaluation "
+        f"a trained state ({_trained_label(r['trained'])}): "
+        f"{r['trained']['iter_time_s'] * 1e3:.0f} ms/iteration, "
+        f"{r['trained']['steps_drawn']:g} sender steps drawn "
+        f"({r['trained']['game_steps']:.2f} a game), "
+        f"{r['trained']['s_per_step_drawn'] * 1e3:.0f} ms per step drawn",
+        f"fresh pair: {r['iters_per_s']:.3f} it/s ({r['iter_time_s'] * 1e3:.0f} ms/iteration, "
+        f"median {r['steps_drawn']:g} sender steps drawn, "
+        f"{r['s_per_step_drawn'] * 1e3:.0f} ms per step drawn); evaluation "
         f"{r['eval_games_per_s']:.1f} games/s",
         "split of one iteration:",
     ]
