@@ -15,6 +15,7 @@ import pyarrow.fs as pafs
 from sketchsweep.grid import BUNDLED_DATASETS, Grid, GridError, diff
 from sketchsweep.storage import join, resolve
 from trainables.errors import UserError
+from trainables.layouts import folder_problem
 
 _CODE = re.compile(r"AWS Error ([A-Z_]+)")
 _DENIED = ("ACCESS_DENIED", "INVALID_ACCESS_KEY_ID", "SIGNATURE_DOES_NOT_MATCH", "FORBIDDEN")
@@ -121,10 +122,10 @@ def check_dataset(grid: Grid) -> None:
     if "://" in path:
         check_dataset_uri(path)
         return
-    if not os.path.isdir(path):
+    problem = folder_problem(path)
+    if problem:
         raise GridError(
-            f"{grid.path}: dataset {grid.dataset!r} does not exist ({path}): "
-            "use emoji40 or a dataset folder"
+            f"{grid.path}: dataset {grid.dataset!r} ({path}) {problem} (or emoji40, the bundled one)"
         )
 
 

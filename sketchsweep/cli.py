@@ -48,8 +48,11 @@ def _check_dataset(dataset: str) -> None:
     if "://" in dataset:
         check_dataset_uri(dataset)
         return
-    if dataset not in BUNDLED_DATASETS and not os.path.isdir(dataset):
-        raise UserError(f"dataset {dataset!r} does not exist: use emoji40 or a dataset folder")
+    from trainables.layouts import folder_problem
+
+    problem = None if dataset in BUNDLED_DATASETS else folder_problem(dataset)
+    if problem:
+        raise UserError(f"dataset {dataset!r} {problem} (or emoji40, the bundled one)")
 
 
 def cmd_launch(args: argparse.Namespace) -> int:

@@ -26,7 +26,15 @@ from typing import Any
 
 import yaml
 
-from trainables.config import SETTING_TABLE, TrialConfig, check, coerce, field_names, make_config
+from trainables.config import (
+    SETTING_TABLE,
+    TrialConfig,
+    check,
+    coerce,
+    field_names,
+    make_config,
+    unknown_fields,
+)
 from trainables.errors import UserError
 
 BUNDLED_DATASETS = ("emoji40",)
@@ -266,10 +274,7 @@ def _overrides(v: Any, path: str) -> dict[str, Any]:
             axis = "dataset" if k == "dataset" else f"{k}s"
             raise GridError(f"{path}: overrides: {k} is set by the grid key {axis!r}, not here")
         if k not in known:
-            raise GridError(
-                f"{path}: overrides: unknown config field {k!r}: valid fields are "
-                f"{', '.join(sorted(known - set(_AXES)))}"
-            )
+            raise GridError(f"{path}: overrides: {unknown_fields([k], list(known - set(_AXES)))}")
         try:
             out[k] = coerce(k, x)
             check(k, out[k])

@@ -442,17 +442,28 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
+def unknown_fields(names: list[str], known: list[str] | None = None) -> str:
+    """The one-line refusal of unknown field ``names``: a did-you-mean for each close one
+    (difflib), then every valid field."""
+    import difflib
+
+    known = sorted(field_names() if known is None else known)
+    hints = []
+    for n in names:
+        close = difflib.get_close_matches(n, known, n=1, cutoff=0.7)
+        hints.append(f"{n!r} (did you mean {close[0]!r}?)" if close else repr(n))
+    return (f"unknown config field{'s' if len(names) > 1 else ''} {', '.join(hints)}: "
+            f"valid fields are {', '.join(known)}")
+
+
 def make_config(preset: str = "quick", **overrides: Any) -> TrialConfig:
     """The preset with ``overrides`` (flat field names) applied and checked."""
     if preset not in PRESETS:
         raise ConfigError(f"unknown preset {preset!r}: use one of {', '.join(PRESETS)}")
     flat = {**PRESETS[preset], **overrides}
-    known = set(field_names())
-    unknown = sorted(set(flat) - known)
+    unknown = sorted(set(flat) - set(field_names()))
     if unknown:
-        raise ConfigError(
-            f"unknown config field(s) {', '.join(unknown)}: valid fields are {', '.join(sorted(known))}"
-        )
+        raise ConfigError(unknown_fields(unknown))
     flat = {k: coerce(k, v) for k, v in flat.items()}
     parts = {}
     for sec, cls in _SECTIONS.items():

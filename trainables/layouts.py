@@ -20,6 +20,17 @@ SKETCHY_PHOTOS = ("photo", "256x256/photo", "rendered_256x256/256x256/photo")
 # ----------------------------------------------------------------------------- layouts
 
 
+
+def folder_problem(path: str | Path) -> str | None:
+    """Why ``path`` cannot be a dataset folder ('does not exist: ...', 'is a file, not a
+    folder: ...'), or None where it is a folder."""
+    p = Path(path).expanduser()
+    if p.is_dir():
+        return None
+    if p.exists():
+        return "is a file, not a folder: set dataset to the folder that holds the images"
+    return "does not exist: set dataset to an existing folder"
+
 def emoji40_root() -> Path:
     return Path(__file__).parent / "datasets" / "emoji40"
 
@@ -34,8 +45,9 @@ def plan_of(cfg: DataConfig) -> Plan:
             )
         return manifest_plan(root, cfg)
     root = _mirrored(cfg.dataset) if is_uri(cfg.dataset) else Path(cfg.dataset).expanduser()
-    if not root.is_dir():
-        raise DataError(f"dataset path {root} does not exist: set dataset to an existing folder")
+    problem = folder_problem(root)
+    if problem:
+        raise DataError(f"dataset path {root} {problem}")
     if is_manifest(root / "manifest.csv"):
         return manifest_plan(root, cfg)
     return tree_plan(_scan(root), cfg)

@@ -46,18 +46,23 @@ def test_parse_sets():
     "argv,message",
     [
         (["--setting", "compleat"], "setting: 'compleat' is not allowed: use one of complete,"),
-        (["--set", "batchsize=3"], "unknown config field(s) batchsize"),
+        (["--set", "batchsize=3"], "unknown config field 'batchsize' (did you mean 'batch_size'?)"),
         (["--set", "batch_size=lots"], "batch_size: 'lots' is not an integer"),
         (["--set", "seed=3"], "--set seed=... and --seed both given"),
         (["--gamma", "1.5"], "gamma: 1.5 is outside its domain: a number in (0, 1]"),
         (["--iterations", "0"], "iterations: 0 is outside its domain: an integer >= 1"),
         (["--dataset", "/no/such/folder"], "dataset '/no/such/folder' does not exist"),
         (["--dataset", "nosuch://b/ds"], "dataset nosuch://b/ds is not readable: Unrecognized"),
+        (["--dataset", "FILE"], "is a file, not a folder: set dataset to the folder"),
+        (["--seed", "-3"], "seed: -3 is outside its domain: an integer >= 0"),
     ],
 )
 def test_trial_argument_errors(tmp_path, capsys, argv, message):
     base = {"--setting": "complete", "--seed": "0", "--gamma": "0.85"}
     args = ["trial", "--out", str(tmp_path / "out")]
+    if "FILE" in argv:  # a dataset path that is a file
+        (tmp_path / "images.zip").write_bytes(b"")
+        argv = [str(tmp_path / "images.zip") if a == "FILE" else a for a in argv]
     for k, v in base.items():
         if k not in argv:
             args += [k, v]

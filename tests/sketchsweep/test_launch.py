@@ -99,7 +99,7 @@ def test_dry_run_refuses_what_a_launch_refuses(write_grid, tmp_path, capsys):
     cpus = os.cpu_count()
     gpus = launch_mod.local_resources()["GPU"]
     cases = [
-        (dict(dataset=str(tmp_path / "nodata")), f"dataset '{tmp_path}/nodata' does not exist"),
+        (dict(dataset=str(tmp_path / "nodata")), f"dataset '{tmp_path}/nodata' ({tmp_path}/nodata) does not exist"),
         (
             dict(resources={"cpu": 1, "gpu": gpus + 1}),
             f"no node has {gpus + 1:g} GPUs; the cluster's largest node has {gpus:g}: "
