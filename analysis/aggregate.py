@@ -12,6 +12,24 @@ DEFAULT_GAMMA = 0.85
 
 SETTING_ORDER = ("complete", "max-step", "sender-fixed", "one-step", "retrieve", "cumulative")
 
+SPLIT_TITLES = {
+    "seen": "seen",
+    "unseen_instance": "unseen instance",
+    "unseen_class": "unseen class",
+}
+"""The test splits (trainables.columns.SPLITS) in words, as figures and tables name them."""
+
+
+def split_title(split: str) -> str:
+    """``unseen class`` for ``unseen_class``; any other name with its underscores as spaces."""
+    return SPLIT_TITLES.get(split, split.replace("_", " "))
+
+
+def seeds(n: int) -> str:
+    """``1 seed``, ``3 seeds``."""
+    n = int(n)
+    return f"{n} seed" if n == 1 else f"{n} seeds"
+
 
 def label(setting: str, gamma: float) -> str:
     """``complete`` at the paper's gamma 0.85, ``complete (γ=0.95)`` at any other.
@@ -40,6 +58,17 @@ def sort_settings(df: pd.DataFrame) -> pd.DataFrame:
         .drop(columns="_rank")
         .reset_index(drop=True)
     )
+
+
+def at_point(evals: pd.DataFrame, at: int | None = None) -> pd.DataFrame:
+    """The evaluation rows of Table 1 and the comparisons: each trial's at iteration ``at`` (a
+    trial with none there left out), or without ``at`` each trial's last evaluation point."""
+    if evals.empty:
+        return evals
+    if at is not None:
+        return evals[evals["iteration"] == at]
+    last = evals.groupby("trial")["iteration"].transform("max")
+    return evals[evals["iteration"] == last]
 
 
 def over_seeds(

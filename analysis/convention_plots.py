@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from analysis.aggregate import seeds  # noqa: E402
 from analysis.curves import save_figure  # noqa: E402
 from analysis.load import NoData, Results  # noqa: E402
 
@@ -26,16 +27,24 @@ def one_thread():
     return threadpool_limits(limits=1)
 
 
-def plot_symbolicity(df: pd.DataFrame, out_png: str | Path, chance: float | None = None) -> Path:
-    """Bars of symbolicity (mean ± SD over seeds) per setting, as in Fig. 4 of the paper."""
+def symbolicity_figure(df: pd.DataFrame, chance: float | None = None):
+    """The figure of ``plot_symbolicity``: a bar per row of ``df`` (``label``, ``mean``, ``sd``,
+    ``n_seeds``), an SD bar only where more than one seed, each tick naming its seeds."""
     if df.empty:
         raise NoData("no symbolicity measured")
     fig, ax = plt.subplots(figsize=(max(4, 0.9 * len(df) + 1), 3.5))
     x = np.arange(len(df))
-    ax.bar(x, df["mean"], yerr=df["sd"].fillna(0.0), capsize=3, color="tab:blue", alpha=0.8)
+    mean, sd = df["mean"].to_numpy(float), df["sd"].to_numpy(float)
+    ax.bar(x, mean, color="tab:blue", alpha=0.8)
+    many = (df["n_seeds"].to_numpy() > 1) & ~np.isnan(sd)
+    if many.any():
+        ax.errorbar(x[many], mean[many], yerr=sd[many], fmt="none", ecolor="black", capsize=3)
     ax.set_xticks(
         x,
-        [f"{lab}\n(n={n})" for lab, n in zip(df["label"], df["n_seeds"])],
+        [
+            lab if setting == "images" else f"{lab}\n{seeds(n)}"
+            for lab, setting, n in zip(df["label"], df.get("setting", df["label"]), df["n_seeds"])
+        ],
         rotation=30,
         ha="right",
         fontsize=8,
@@ -43,9 +52,18 @@ def plot_symbolicity(df: pd.DataFrame, out_png: str | Path, chance: float | None
     if chance:
         ax.axhline(chance, color="grey", ls="--", lw=1, label="chance")
         ax.legend(fontsize=8)
-    ax.set(ylabel="linear-probe test accuracy", ylim=(0, 1), title="symbolicity")
+    ax.set(
+        ylabel="linear-probe test accuracy",
+        ylim=(0, 1),
+        title="symbolicity (mean ± SD over seeds)" if many.any() else "symbolicity",
+    )
     ax.grid(axis="y", alpha=0.3)
-    return save_figure(fig, out_png)
+    return fig
+
+
+def plot_symbolicity(df: pd.DataFrame, out_png: str | Path, chance: float | None = None) -> Path:
+    """Bars of symbolicity (mean ± SD over seeds) per setting, as in Fig. 4 of the paper."""
+    return save_figure(symbolicity_figure(df, chance), out_png)
 
 
 def tsne_plot(

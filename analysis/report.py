@@ -16,14 +16,15 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis import conventions, curves, html, tables
+from analysis import conventions, curves, html, stats, tables
 from analysis.aggregate import label, setting_rank
 from analysis.load import Results, exists, load
 from trainables.errors import UserError
 
 FIXED_OUTPUTS = [
-    "curves.png", "steps.png", "kstep.png", "table1.csv", "table1.md", "symbolicity.csv",
-    "symbolicity.png", "semanticity.csv", "report.md", "report.html",
+    "curves.png", "steps.png", "kstep.png", "kstep_ref.png", "table1.csv", "table1.md",
+    "comparisons.csv", "symbolicity.csv", "symbolicity.png", "semanticity.csv", "report.md",
+    "report.html",
 ]  # fmt: skip
 
 
@@ -147,7 +148,9 @@ def write_report(
     """Write every output of ``exp_dir`` (a folder or a URI) into ``out`` (default
     ``default_out(exp_dir)``) and return the path of its report.md (report.html beside it: the
     same, and the game viewer). ``at``: the iteration of Table 1 and the conventions
-    (default each trial's last evaluation); ``setting``: the k-step plot's setting."""
+    (default each trial's last evaluation) and of the comparisons between settings;
+    ``setting``: the k-step plots' setting (kstep.png our probe val_acc_k, kstep_ref.png the
+    reference's val_ref_acc_k)."""
     exp_dir = str(exp_dir)
     log = _Log()
     if not exists(exp_dir):
@@ -177,6 +180,10 @@ def write_report(
         log.made["steps.png"] = curves.plot_steps(m, out / "steps.png")
     with log.step("kstep.png"):
         log.made["kstep.png"] = curves.plot_kstep(m, kstep_setting, out / "kstep.png")
+    with log.step("kstep_ref.png"):
+        log.made["kstep_ref.png"] = curves.plot_kstep(
+            m, kstep_setting, out / "kstep_ref.png", probe="val_ref_acc"
+        )
 
     table = tables.table1(results.evals, at=at)
     with log.step("table1"):
@@ -188,6 +195,11 @@ def write_report(
             log.notes.append(
                 "table1: no evaluations" + (f" at iteration {at}" if at else "") + " yet"
             )
+    comp = pd.DataFrame(columns=stats.COMPARISON_COLUMNS)
+    with log.step("comparisons"):
+        comp = stats.compare_settings(results.evals, split=None, at=at)
+        comp.to_csv(out / "comparisons.csv", index=False)
+        log.made["comparisons.csv"] = out / "comparisons.csv"
 
     sym = sem = pd.DataFrame()
     sketches: list[conventions.Sketches] = []
@@ -214,12 +226,12 @@ def write_report(
                 sym, out / "symbolicity.png", chance
             )
     _per_setting(results, sketches, out, log)
-    md = _write_md(results, out, log, table, sym, sem, kstep_setting)
+    md = _write_md(results, out, log, table, comp, sym, sem, kstep_setting)
     notes = len(log.notes)
     with log.step("report.html"):
         log.made["report.html"] = html.write_html(md, results, out / "report.html")
     if len(log.notes) > notes:  # report.md says why report.html is missing or partial
-        md = _write_md(results, out, log, table, sym, sem, kstep_setting)
+        md = _write_md(results, out, log, table, comp, sym, sem, kstep_setting)
     return md
 
 
@@ -252,7 +264,7 @@ def _per_setting(
                 log.made[what] = conventions.evolution_grid(results, s.trial, out / what)
 
 
-def _write_md(results, out, log, table, sym, sem, kstep_setting) -> Path:
+def _write_md(results, out, log, table, comp, sym, sem, kstep_setting) -> Path:
     def img(name: str, caption: str) -> list[str]:
         return (
             [f"![{caption}]({name})", ""]
@@ -263,8 +275,19 @@ def _write_md(results, out, log, table, sym, sem, kstep_setting) -> Path:
     lines = ["# sketchsweep analysis", "", *header(results), ""]
     lines += ["## Curves (Fig. 3)", ""]
     lines += img("curves.png", "validation accuracy") + img("steps.png", "average steps")
-    lines += img("kstep.png", f"k-step prediction accuracy ({kstep_setting})")
+    lines += img(
+        "kstep.png",
+        f"k-step prediction accuracy ({kstep_setting}), our probe: the receiver's argmax among "
+        "the images after k steps",
+    )
+    lines += img(
+        "kstep_ref.png",
+        f"k-step prediction accuracy ({kstep_setting}), the reference's probe: argmax over all "
+        "actions, a wait counting as a failure",
+    )
     lines += ["## Table 1: test games", "", tables.to_markdown(table), ""]
+    lines += ["## Settings compared: permutation tests over seeds", ""]
+    lines += [stats.to_markdown(comp), ""]
     lines += ["## Symbolicity (linear probe on frozen features)", ""]
     lines += [_table_md(sym, "accuracy") if not sym.empty else "_not measured (see notes)_", ""]
     lines += img("symbolicity.png", "symbolicity")

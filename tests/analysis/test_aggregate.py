@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 from analysis_fakes import metric_value
 
-from analysis.aggregate import label, over_seeds
+from analysis.aggregate import label, over_seeds, seeds, split_title
 from analysis.load import load
 
 
@@ -73,3 +73,13 @@ def test_labels():
     assert label("complete", 0.85) == "complete"
     assert label("complete", 0.95) == "complete (γ=0.95)"
     assert label("images", float("nan")) == "images"
+
+
+def test_seeds_and_split_names_in_words():
+    assert [seeds(n) for n in (0, 1, 2, 3)] == ["0 seeds", "1 seed", "2 seeds", "3 seeds"]
+    assert [split_title(s) for s in ("seen", "unseen_instance", "unseen_class", "a_b")] == [
+        "seen",
+        "unseen instance",
+        "unseen class",
+        "a b",
+    ]

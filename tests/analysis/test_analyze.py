@@ -16,8 +16,10 @@ EVERY = [
     "curves.png",
     "steps.png",
     "kstep.png",
+    "kstep_ref.png",
     "table1.csv",
     "table1.md",
+    "comparisons.csv",
     "symbolicity.csv",
     "symbolicity.png",
     "semanticity.csv",
@@ -37,7 +39,17 @@ def test_writes_every_output(experiment, tmp_path):
     md = (out / "report.md").read_text()
     assert "## Notes" not in md, md
     assert "9 trials" in md and "seeds 0, 1, 2" in md and "all trials reached" in md
-    assert "![validation accuracy](curves.png)" in md and "| complete | 56.00 ± 2.00 (2.00)" in md
+    assert "![validation accuracy](curves.png)" in md
+    assert "| complete | 56.00 ± 2.00 [54.00, 58.00] (2.00)" in md
+    assert "(kstep_ref.png)" in md and "the reference's probe" in md
+    # after Table 1: complete vs max-step, 3 seeds each, 20 pp apart on every split (exact p)
+    comparisons = md.index("## Settings compared")
+    assert md.index("## Table 1") < comparisons < md.index("## Symbolicity")
+    assert (
+        "| complete | max-step | +20.00 pp, p = 0.1 | +20.00 pp, p = 0.1 | +20.00 pp, p = 0.1 "
+        "| 3 vs 3 |" in md[comparisons:]
+    )
+    assert "| complete | complete (γ=0.95) |" in md[comparisons:]
     assert "No recorded games yet" in (out / "report.html").read_text()  # no games/ here
 
 
@@ -68,8 +80,12 @@ def test_setting_and_at(tmp_path):
     assert (
         cli.main([str(exp), "--out", str(out), "--setting", "max-step", "--at", "20"], **HOOKS) == 0
     )
-    assert "(max-step)" in (out / "report.md").read_text()
-    assert "20" in (out / "table1.md").read_text().splitlines()[-1]
+    md = (out / "report.md").read_text()
+    assert "(max-step)" in md
+    rows = [ln for ln in (out / "table1.md").read_text().splitlines() if ln.startswith("| ")]
+    assert rows[-1].startswith("| max-step |") and rows[-1].endswith(" | 2 | 20 |")
+    assert "fewer than 3 seeds: in the row of complete, max-step" in md  # 2 seeds: no interval
+    assert "| complete | max-step | +20.00 pp, n too small to tell |" in md
 
 
 def test_errors_exit_2(tmp_path, capsys):

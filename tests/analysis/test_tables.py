@@ -41,15 +41,36 @@ def test_table1_at_excludes_trials_without_that_point(experiment):
 def test_markdown_cells_in_percent(experiment, tmp_path):
     t = table1(load(experiment).evals)
     md = to_markdown(t)
-    # complete seen at 40: accs 0.54, 0.56, 0.58 -> 56.00 ± 2.00, steps 1, 2, 3 -> 2.00
+    # complete seen at 40: accs 0.54, 0.56, 0.58 -> 56.00 ± 2.00, steps 1, 2, 3 -> 2.00; the
+    # bootstrap interval of three seeds is their range, [54.00, 58.00]
     assert (
-        "| complete | 56.00 ± 2.00 (2.00) | 46.00 ± 2.00 (3.00) | 36.00 ± 2.00 (4.00) | 3 | 40 |"
-        in md
+        "| complete | 56.00 ± 2.00 [54.00, 58.00] (2.00) | 46.00 ± 2.00 [44.00, 48.00] (3.00) "
+        "| 36.00 ± 2.00 [34.00, 38.00] (4.00) | 3 | 40 |" in md
     )
     assert "| complete (γ=0.95) |" in md and "percentage points" in md
+    assert "percentile bootstrap over seeds (10,000 resamples, RNG seed 0)" in md
+    assert md.index("percentile bootstrap") > md.index("| complete |")  # a note under the table
+    assert "No interval where" not in md  # every cell has 3 seeds
     assert cell(0.9807, float("nan"), 1.03) == "98.07 ± – (1.03)"
+    assert cell(0.9807, 0.01, 1.03, 0.969, 0.991) == "98.07 ± 1.00 [96.90, 99.10] (1.03)"
     csv = write_csv(t, tmp_path / "t.csv")
     assert csv.read_text().splitlines()[0].startswith("setting,gamma,label,split,acc_mean")
+
+
+def test_interval_only_from_three_seeds(experiment):
+    evals = load(experiment).evals
+    evals = evals[(evals["setting"] != "max-step") | (evals["seed"] < 2)]  # max-step: 2 seeds
+    t = table1(evals)
+    full = t[t["label"] == "complete"]
+    assert full["acc_ci_low"].tolist() == pytest.approx(full["acc_mean"] - 0.02)
+    assert full["acc_ci_high"].tolist() == pytest.approx(full["acc_mean"] + 0.02)
+    two = t[t["label"] == "max-step"]
+    assert (two["n_seeds"] == 2).all() and two[["acc_ci_low", "acc_ci_high"]].isna().all().all()
+    md = to_markdown(t)
+    row = next(ln for ln in md.splitlines() if ln.startswith("| max-step |"))
+    assert "[" not in row and row.startswith("| max-step | 35.00 ± 1.41 (1.50) |")
+    assert "_No interval where a cell has fewer than 3 seeds: in the row of max-step._" in md
+    assert "none with fewer, as one seed has no spread" in md
 
 
 def test_empty_evals():
