@@ -3,11 +3,14 @@
 Everything that can be checked is checked before a trial starts, and by a dry run
 (checks.py): the grid (grid.py), storage reachable and writable, dataset present and large
 enough for the splits, grid unchanged since the first launch, each trial's resources on some
-node. A local instance listens on loopback only. Senders are pretrained once per distinct sender
-in the driver and handed to trials as bytes. Each trial writes its results through a
-ParquetSink and reports to Tune only at checkpoints. Relaunching restores the Tune experiment:
-finished trials are not rerun, unfinished and failed ones continue from their last checkpoint
-(README, "What happens when things fail").
+node; a dry run on a machine that could not run the trials (examples/paper.yaml's GPUs on a
+laptop) lists them and warns. A local instance listens on loopback only. Senders are pretrained
+once per distinct sender in the driver and handed to trials as bytes. Each trial writes its
+results through a ParquetSink and reports to Tune at checkpoints and, between them, where it
+is (its iteration, every ``REPORT_S``; metrics and results unchanged). The launch is never
+silent for longer than ``progress.HEARTBEAT_S`` (README, "Watching a sweep"). Relaunching
+restores the Tune experiment: finished trials are not rerun, unfinished and failed ones
+continue from their last checkpoint (README, "What happens when things fail").
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import os
 import shutil
 import sys
 import tempfile
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -37,7 +41,7 @@ from sketchsweep.checks import (  # noqa: F401 (check_storage: also sketchsweep.
 )
 from sketchsweep.grid import Grid, GridError, load
 from sketchsweep.loggers import TUNE_LOGGERS, LoggedSink, check_loggers, tune_callbacks
-from sketchsweep.progress import resume_command, summarise
+from sketchsweep.progress import Heartbeat, resume_command, say, summarise
 from sketchsweep.runner import run_stored
 from sketchsweep.storage import (
     KEEP_CHECKPOINTS,
@@ -58,6 +62,9 @@ TUNE_ENV = {
 }
 LOOPBACK = "127.0.0.1"
 LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
+REPORT_S = 5.0
+"""A trial tells the driver its iteration at least this often between checkpoints (a report
+without a checkpoint or metrics), and at once when it starts or starts its test games."""
 TUNE_MARKER = "checkpoint.json"
 """What a Tune checkpoint holds: {"iteration": i, "sha256": ...} of the state stored in the
 experiment's checkpoints/ (sketchsweep.runner); Tune keeps its bookkeeping, not the state."""
@@ -72,9 +79,23 @@ def launch(
     *,
     _run_trial: Callable | None = None,
 ) -> int:
-    """Run (or resume) the grid in ``grid_path``; 0 if every trial finished, else 1.
+    """Run (or resume) the grid in ``grid_path``; 0 if every trial finished, else 1. A line at
+    least every ``progress.HEARTBEAT_S`` until the summary.
 
     ``_run_trial`` replaces trainables.loop.run_trial (tests)."""
+    with Heartbeat() as hb:
+        return _launch(hb, grid_path, address, storage, dry_run, _run_trial)
+
+
+def _launch(
+    hb: Heartbeat,
+    grid_path: str,
+    address: str | None,
+    storage: str | None,
+    dry_run: bool,
+    _run_trial: Callable | None,
+) -> int:
+    hb.doing("checking the grid, its storage and its dataset", tell=False)
     grid = load(grid_path)
     trials = grid.trials()
     storage_arg, storage = storage, storage or grid.storage
@@ -93,18 +114,7 @@ def launch(
     except UserError as e:
         raise GridError(f"{grid.path}: {e}") from None
     if dry_run:
-        if address is None:
-            check_resources(grid.resources, [local_resources()])
-        else:  # the cluster's nodes: join it, look, leave
-            import ray
-
-            try:
-                init_ray(address, None)
-                check_resources(grid.resources, cluster_resources())
-            finally:
-                ray.shutdown()
-        print_trials(grid, trials)
-        return 0
+        return dry_run_resources(grid, trials, address)
 
     import ray
 
@@ -114,12 +124,18 @@ def launch(
     }
     try:
         os.environ.update(TUNE_ENV, RAY_TMPDIR=tmp)
+        where = (
+            f"joining the Ray cluster at {address}" if address else "starting a local Ray instance"
+        )
+        hb.doing(where)
         init_ray(address, tmp)
         check_resources(grid.resources, cluster_resources())
         warn_local_storage(storage)
         senders, sender_of = pretrain(trials)
         record_grid(exp_dir, grid, grid_path)
+        hb.doing("starting Tune", tell=False)
         results = run_tuner(grid, trials, storage, exp_dir, senders, sender_of, _run_trial)
+        hb.stop()  # the summary is the last thing said
         return summarise(results, resume_command(grid_path, address, storage_arg))
     finally:
         ray.shutdown()
@@ -129,6 +145,40 @@ def launch(
             else:
                 os.environ[k] = v
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def dry_run_resources(grid: Grid, trials: list, address: str | None) -> int:
+    """The dry run's last check, the resources, then the trials: a cluster (``address``) that
+    cannot hold a trial is an error; this machine, with a warning after the list, is not (a
+    grid meant for a cluster is dry-run on a laptop)."""
+    if address is not None:  # the cluster's nodes: join it, look, leave
+        import ray
+
+        try:
+            init_ray(address, None)
+            check_resources(grid.resources, cluster_resources())
+        finally:
+            ray.shutdown()
+        print_trials(grid, trials)
+        return 0
+    here = local_resources()
+    try:
+        check_resources(grid.resources, [here])
+        problem = False
+    except UserError:
+        problem = True
+    print_trials(grid, trials)
+    if problem:
+        res = grid.resources
+        sys.stdout.flush()
+        print(
+            f"warning: this machine ({here['CPU']:g} CPUs, {here['GPU']:g} GPUs) cannot run "
+            f"these trials (each asks {res['cpu']:g} cpu + {res['gpu']:g} gpu): launch them "
+            "with --address on a cluster that can, or lower resources in the grid",
+            file=sys.stderr,
+            flush=True,
+        )
+    return 0
 
 
 def print_trials(grid: Grid, trials: list) -> None:
@@ -220,21 +270,31 @@ def warn_local_storage(storage: str) -> None:
 def pretrain(trials: list) -> tuple[dict[str, bytes], dict[str, str]]:
     """Pretrained sender bytes by content hash, and each trial's hash: one lookup (pretraining
     on a cache miss) per distinct sender (``pretrain.sender_key``), in the driver, before any
-    trial starts."""
+    trial starts; it says which sender it gets, and waits for another process's pretraining of
+    the same one aloud."""
+    from sketchsweep import progress
     from trainables import pretrain as pt
     from trainables.data import load_dataset
 
     datasets: dict[Any, Any] = {}
+    keys: dict[str, tuple[str, Any]] = {}
+    for cfg in trials:
+        where = (cfg.data, cfg.agent.canvas_size)
+        if where not in datasets:
+            progress.doing(f"loading the dataset {cfg.data.dataset}", tell=False)
+            datasets[where] = load_dataset(cfg.data, size=cfg.agent.canvas_size)
+        keys[cfg.name] = (pt.sender_key(cfg, datasets[where]), where)
     senders: dict[str, bytes] = {}
     sender_of: dict[str, str] = {}
     by_key: dict[str, str] = {}
     for cfg in trials:
-        where = (cfg.data, cfg.agent.canvas_size)
-        if where not in datasets:
-            datasets[where] = load_dataset(cfg.data, size=cfg.agent.canvas_size)
-        key = pt.sender_key(cfg, datasets[where])
+        key, where = keys[cfg.name]
         if key not in by_key:
-            data = pt.pretrained_sender(cfg, progress=True, dataset=datasets[where])
+            n = sum(k == key for k, _ in keys.values())
+            many = f"{n} trials" if n > 1 else "1 trial"
+            say(f"sender {key} for {many}: from the cache, else pretrained now")
+            progress.doing(f"pretraining sender {key}, its bar on stderr", tell=False)
+            data = pt.pretrained_sender(cfg, progress=True, dataset=datasets[where], log=say)
             by_key[key] = hashlib.sha256(data).hexdigest()
             senders.setdefault(by_key[key], data)
         sender_of[cfg.name] = by_key[key]
@@ -261,10 +321,15 @@ class TuneSink(ParquetSink):
     ``start_iteration``, where this run of the trial began (for its speed).
     With ``every_row`` (the driver's W&B or MLflow loggers are on), every metrics row is
     reported too, just before the checkpoint that follows it, so Tune's callbacks see each
-    iteration; without it, only the checkpoints are."""
+    iteration; without it, only the checkpoints are, and between them where the trial is
+    (``progress``): its ``iteration`` (restored or 0) when it starts, before its test games,
+    and at least every ``REPORT_S`` (no checkpoint, no metrics: nothing stored changes). With
+    ``every_row`` those are left out, so that the loggers' steps stay the iterations."""
 
     reported: dict[str, Any] = {}
     start_iteration = 0
+    doing: str | None = None
+    told = -math.inf
 
     def __init__(self, exp_dir: str, trial: str, every_row: bool = False) -> None:
         super().__init__(exp_dir, trial)
@@ -273,6 +338,19 @@ class TuneSink(ParquetSink):
     def start(self, iteration: int, config: dict[str, Any]) -> None:
         self.start_iteration, self.pending = iteration, []
         super().start(iteration, config)
+        self.progress(iteration, "starting")
+
+    def progress(self, iteration: int, doing: str) -> None:
+        """Report ``doing`` at ``iteration`` if it is new or the last report is REPORT_S old."""
+        now = time.monotonic()
+        if self.every_row or (doing == self.doing and now - self.told < REPORT_S):
+            return
+        from ray import tune
+
+        self.doing, self.told = doing, now
+        tune.report(
+            {"iteration": iteration, "start_iteration": self.start_iteration, "doing": doing}
+        )
 
     def metrics(self, rows: list[dict[str, Any]]) -> None:
         super().metrics(rows)
@@ -295,6 +373,14 @@ class TuneSink(ParquetSink):
             with open(os.path.join(d, TUNE_MARKER), "w") as f:
                 json.dump(meta, f)
             tune.report(metrics, checkpoint=tune.Checkpoint.from_directory(d))
+        self.told = time.monotonic()
+
+
+class _LoggedSink(LoggedSink):
+    """LoggedSink that hands the trial's progress on to its sink (a TuneSink)."""
+
+    def progress(self, iteration: int, doing: str) -> None:
+        self.sink.progress(iteration, doing)
 
 
 def train_trial(
@@ -316,7 +402,7 @@ def train_trial(
     torch.set_num_threads(cfg.threads)
     name = cfg.name
     sink = TuneSink(exp_dir, name, every_row=any(x in TUNE_LOGGERS for x in loggers))
-    logged = LoggedSink(sink, loggers, join(exp_dir, name))
+    logged = _LoggedSink(sink, loggers, join(exp_dir, name))
     try:
         summary = run_stored(cfg, exp_dir, logged, senders[sender_of[name]], run_trial)
     finally:
@@ -368,7 +454,7 @@ def run_tuner(
         )
         trainable = tune.with_resources(fn, dict(grid.resources))
         if tune.Tuner.can_restore(exp_dir):
-            print(f"resuming {exp_dir}: finished trials are kept, the others continue", flush=True)
+            say(f"resuming {exp_dir}: finished trials are kept, the others continue")
             tuner = tune.Tuner.restore(
                 exp_dir, trainable, resume_unfinished=True, resume_errored=True
             )
@@ -391,5 +477,5 @@ def run_tuner(
                 ),
                 run_config=run_config,
             )
-        print(f"running {len(trials)} trials of {grid.name} into {exp_dir}", flush=True)
+        say(f"running {len(trials)} trials of {grid.name} into {exp_dir}")
         return tuner.fit()

@@ -1,24 +1,139 @@
-"""Plain-line progress of a sweep, quiet enough for a log file (a Tune callback).
+"""Plain-line progress of a sweep, quiet enough for a log file, and never silent for long.
 
-A line when a trial starts, finishes or fails, and a table of every trial at most every
-``every`` seconds (``$SKETCHSWEEP_PROGRESS_EVERY`` overrides it) while results come in: each
-trial's iteration out of its total, iterations per second and time left, and in its head the
-sweep's elapsed time and time left. Tune's own tables are switched off (verbose=0).
+``Heartbeat``: while a launch is alive it prints a line at least every ``HEARTBEAT_S`` (30 s;
+``$SKETCHSWEEP_HEARTBEAT_S`` overrides it): what the launch is doing whenever nothing else
+was said for that long (starting Ray, pretraining a sender, ...). ``Progress`` (a Tune
+callback): a line when a trial starts, finishes or fails, or starts its iteration-0 test
+games, and a table of every trial every ``every`` seconds (``$SKETCHSWEEP_PROGRESS_EVERY``
+overrides it) while Tune runs: each trial's iteration out of its total, its speed over its
+latest ``WINDOW`` reports and its time left at that speed, and in its head the sweep's elapsed
+time and time left (``schedule``: the unfinished trials over the slots the cluster has, at the
+speeds measured per setting). Tune's own tables are switched off (verbose=0).
 """
 
 from __future__ import annotations
 
+import heapq
 import logging
 import math
 import os
 import shlex
+import statistics
+import sys
+import threading
 import time
+from collections import deque
+from collections.abc import Callable
 from typing import Any
 
 from ray import tune
 
 from sketchsweep.fmt import duration
 from trainables.columns import flat_trial_name
+
+HEARTBEAT_S = 30.0
+"""The longest a launch stays silent (``$SKETCHSWEEP_HEARTBEAT_S`` overrides it)."""
+WINDOW = 10
+"""A trial's speed is measured over its latest this many reports (about a minute of it)."""
+PRIOR_IT_PER_S = 0.5
+"""The speed assumed for a setting while no trial of any setting has measured one (about the
+quick preset on one CPU core, docs/benchmarks.md); once some setting has, the median of the
+measured settings' speeds stands in for the others. An ETA that uses either starts with ~."""
+
+_current: Heartbeat | None = None
+
+
+def heartbeat_s() -> float:
+    return float(os.environ.get("SKETCHSWEEP_HEARTBEAT_S", HEARTBEAT_S))
+
+
+def _stamp(line: str) -> str:
+    return f"{time.strftime('%H:%M:%S')} {line}"
+
+
+def _write(text: str) -> None:
+    """``text`` and a newline to stdout, above any tqdm bar (a sender's pretraining)."""
+    bars = getattr(getattr(sys.modules.get("tqdm"), "tqdm", None), "_instances", None)
+    if bars:
+        sys.modules["tqdm"].tqdm.write(text, file=sys.stdout)
+    else:
+        sys.stdout.write(text + "\n")
+    sys.stdout.flush()
+
+
+def say(line: str, *more: str) -> None:
+    """Print ``line`` timestamped, then ``more`` lines as they are (a table's rows), in one go,
+    through the running heartbeat if there is one (it then stays quiet for a while)."""
+    hb = _current
+    if hb is not None:
+        hb.say(line, *more)
+    else:
+        _write("\n".join([_stamp(line), *more]))
+
+
+def doing(what: str, tell: bool = True) -> None:
+    """The running heartbeat's line from now on (``Heartbeat.doing``); without one, ``what``
+    is said if ``tell``."""
+    if _current is not None:
+        _current.doing(what, tell)
+    elif tell:
+        say(what)
+
+
+class Heartbeat:
+    """While inside ``with``: a thread that prints ``<time> still <doing> (<how long>)`` each
+    time nothing was said for ``every`` seconds (``heartbeat_s()``); ``say`` (this module's
+    too) is how the launch speaks meanwhile."""
+
+    def __init__(self, every: float | None = None) -> None:
+        self.every = heartbeat_s() if every is None else every
+        self.what, self.since = "starting", time.monotonic()
+        self.last = time.monotonic()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def say(self, line: str, *more: str) -> None:
+        with self._lock:
+            _write("\n".join([_stamp(line), *more]))
+            self.last = time.monotonic()
+
+    def doing(self, what: str, tell: bool = True) -> None:
+        """What the launch does from now on (the thread's line); said at once if ``tell``."""
+        self.what, self.since = what, time.monotonic()
+        if tell:
+            self.say(what)
+
+    def silence(self) -> float:
+        return time.monotonic() - self.last
+
+    def _run(self) -> None:
+        while not self._stop.wait(min(1.0, self.every / 10)):
+            with self._lock:
+                now = time.monotonic()
+                if now - self.last >= self.every:
+                    _write(_stamp(f"still {self.what} ({duration(now - self.since)})"))
+                    self.last = now
+
+    def __enter__(self) -> Heartbeat:
+        global _current
+        self._previous, _current = _current, self
+        self.last = time.monotonic()
+        self._thread = threading.Thread(target=self._run, name="heartbeat", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """No more lines from the thread (again: nothing); ``say`` prints plainly."""
+        global _current
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+            _current = self._previous
+
+    def __exit__(self, *exc: Any) -> None:
+        self.stop()
 
 
 def _fmt(v: Any, spec: str) -> str:
@@ -27,32 +142,46 @@ def _fmt(v: Any, spec: str) -> str:
     return format(v, spec)
 
 
-def rate(row: dict[str, Any], result: dict[str, Any]) -> float | None:
-    """Iterations per second of a trial since its first result in this run (setup excluded),
-    or, at that first result, since it (re)started (setup included); None if unknown."""
-    it, t = result.get("iteration"), result.get("time_since_restore")
-    if it is None or t is None:
-        return None
-    start = result.get("start_iteration")
-    restarted = row.get("start") != start or t < row.get("t", t)  # per-row reports come too
-    row["t"], row["start"] = t, start
-    if result.get("iterations_since_restore") == 1 or "first" not in row or restarted:
-        row["first"] = (it, t)
-        done, took = (it - start, t) if start is not None else (0, 0.0)
-    else:
-        done, took = it - row["first"][0], t - row["first"][1]
-        if done <= 0:  # one result so far
-            return row.get("rate")
-    return done / took if done > 0 and took > 0 else None
+def schedule(running: list[float], waiting: list[float], slots: int) -> float:
+    """Seconds until the last trial ends: ``running`` (each one's seconds left) hold a slot
+    each, ``waiting`` (each one's whole time) start in their order as slots free up, on
+    ``slots`` slots (at least as many as run now)."""
+    free = sorted(running) + [0.0] * max(0, max(slots, 1) - len(running))
+    heapq.heapify(free)
+    for took in waiting:
+        heapq.heappush(free, heapq.heappop(free) + took)
+    return max(free, default=0.0)
+
+
+def _median(xs: list[float]) -> float | None:
+    return statistics.median(xs) if xs else None
+
+
+# A trial Tune restored from an earlier launch: finished or not yet run again.
+_RESTORED = {"TERMINATED": "DONE"}
 
 
 class Progress(tune.Callback):
-    """Prints trial status changes and, at most every ``every`` s, a table of all trials."""
+    """Prints trial status changes and, every ``every`` s, a table of all trials.
 
-    def __init__(self, every: float = 30.0) -> None:
-        self.every = every
+    ``slots`` (trials that can run at once) is, unless given, what the cluster's live nodes
+    hold of the trials' resources, or as many as have run at once; ``clock`` (tests) times
+    the driver's side (a trial's start-up); a trial's speed is from its own reports' times."""
+
+    def __init__(
+        self,
+        every: float = 30.0,
+        slots: int | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.every, self.slots, self.clock = every, slots, clock
         self.rows: dict[str, dict[str, Any]] = {}
-        self._last_table = 0.0
+        # Seconds from a trial's start (its "starting" report: its worker up, its state loaded)
+        # to its first iteration (its iteration-0 tests): a worker's own start is left out, as
+        # Tune reuses workers for the trials that wait.
+        self.setups: list[float] = []
+        self.most_running = 0
+        self._last_table = -math.inf
         self._t0: float | None = None
 
     def __getstate__(self) -> dict[str, Any]:  # pickled into Tune's state: start afresh
@@ -61,30 +190,64 @@ class Progress(tune.Callback):
     def __setstate__(self, state: dict[str, Any]) -> None:  # also a Progress of older code
         self.__init__(state.get("every", 30.0))
 
+    def setup(self, **info: Any) -> None:
+        doing("running the trials", tell=False)
+
+    def _every(self) -> float:
+        return float(os.environ.get("SKETCHSWEEP_PROGRESS_EVERY", self.every))
+
+    def _sync(self, trials: list) -> None:
+        """A row for every trial, in Tune's order (the order pending trials start in)."""
+        for t in trials:
+            self._row(t)
+
     def _row(self, trial: Any) -> dict[str, Any]:
         if self._t0 is None:
-            self._t0 = time.monotonic()
+            self._t0 = self.clock()
         flat = trial.config["trial"]
-        row = self.rows.setdefault(flat_trial_name(flat), {"status": "PENDING", "iteration": 0})
-        row.setdefault("total", flat.get("iterations"))
+        name = flat_trial_name(flat)
+        row = self.rows.get(name)
+        if row is None:  # a trial of an earlier launch shows where it got to
+            last = getattr(trial, "last_result", None) or {}
+            total, it = flat.get("iterations"), last.get("iteration") or 0
+            status = _RESTORED.get(getattr(trial, "status", None), "PENDING")
+            row = self.rows[name] = {
+                "status": status if status != "DONE" or it == total else "PENDING",
+                "iteration": it,
+                "total": total,
+                "setting": flat.get("setting"),
+                "samples": deque(maxlen=WINDOW + 1),
+                "val_acc": last.get("val_acc"),
+                "val_steps": last.get("val_steps"),
+            }
         return row
 
-    def _say(self, msg: str) -> None:
-        print(f"{time.strftime('%H:%M:%S')} {msg}", flush=True)
+    def _say(self, msg: str, *more: str) -> None:
+        say(msg, *more)
 
     def _status(self, trial: Any, status: str, extra: str = "") -> None:
         row = self._row(trial)
         if row["status"] != status:
             row["status"] = status
             self._say(f"{flat_trial_name(trial.config['trial'])} {status}{extra}")
+        running = sum(r["status"] == "RUNNING" for r in self.rows.values())
+        self.most_running = max(self.most_running, running)
+
+    def _started(self, trials: list, trial: Any, status: str, extra: str = "") -> None:
+        self._sync(trials)
+        row = self._row(trial)
+        row.update(started=self.clock(), trained=False)
+        row.pop("ready", None)
+        self._status(trial, status, extra)
 
     def on_trial_start(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
-        self._status(trial, "RUNNING")
+        self._started(trials, trial, "RUNNING")
 
     def on_trial_restore(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
-        self._status(trial, "RUNNING", " (resumed from its last checkpoint)")
+        self._started(trials, trial, "RUNNING", " (resumed from its last checkpoint)")
 
     def on_trial_recover(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
+        self._sync(trials)
         self._status(trial, "RETRYING", f" from its last checkpoint after: {_error(trial)}")
 
     def on_trial_result(
@@ -92,12 +255,23 @@ class Progress(tune.Callback):
     ) -> None:
         if "start_iteration" not in result:  # a per-iteration report for W&B or MLflow
             return
+        self._sync(trials)
         row = self._row(trial)
-        row["rate"] = rate(row, result)
-        row.update({k: result.get(k) for k in ("iteration", "val_acc", "val_steps")})
+        self.measure(row, result)
+        for k in ("val_acc", "val_steps"):
+            if k in result:  # a trial's progress reports carry no metrics
+                row[k] = result[k]
+        if result.get("iteration") is not None:
+            row["iteration"] = result["iteration"]
+        doing = result.get("doing")
+        if doing == "testing" and row["iteration"] == 0 and row.get("doing") != doing:
+            name = flat_trial_name(trial.config["trial"])
+            self._say(f"{name}: playing the iteration-0 test games")
+        row["doing"] = doing
+        if "started" not in row:  # its start came before this Progress (a restored driver)
+            row.update(started=self.clock(), trained=False)
         self._status(trial, "RUNNING")
-        every = float(os.environ.get("SKETCHSWEEP_PROGRESS_EVERY", self.every))
-        if time.monotonic() - self._last_table >= every:
+        if self.clock() - self._last_table >= self._every():
             self.table(trials)
 
     def on_trial_complete(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
@@ -107,41 +281,134 @@ class Progress(tune.Callback):
         where = f" (traceback in {trial.path}/error.txt)" if getattr(trial, "path", None) else ""
         self._status(trial, "FAILED", f": {_error(trial)}{where}")
 
+    def on_step_end(self, iteration: int, trials: list, **info: Any) -> None:
+        """A table every ``every`` s even when no result comes (a trial starting up, testing),
+        and, if tables are to come that often, just before the heartbeat would have to say
+        that the trials run."""
+        now, every, hb = self.clock(), self._every(), _current
+        due = (
+            hb is not None
+            and every <= hb.every
+            and hb.silence() >= hb.every - min(1.0, hb.every / 10)
+        )
+        if now - self._last_table >= max(every, 1.0) or due:
+            self.table(trials)
+
+    def measure(self, row: dict[str, Any], result: dict[str, Any]) -> None:
+        """Update a trial's speed from a result: iterations per second (``time_since_restore``,
+        the trial's own clock) over its latest ``WINDOW`` reports of training in this run of it;
+        its start-up (iteration-0 tests included) is not counted, but timed for the ETA."""
+        it, t = result.get("iteration"), result.get("time_since_restore")
+        if it is None or t is None:
+            return
+        samples = row["samples"]
+        start = result.get("start_iteration")
+        if start != row.get("start") or t < row.get("t", t):  # the trial (re)started
+            samples.clear()
+            row["rate"] = None
+        row["t"], row["start"] = t, start
+        if result.get("doing") in ("starting", "testing") and it == start:
+            if result.get("doing") == "starting":
+                row["ready"] = self.clock()
+            return
+        if not row.get("trained"):
+            row["trained"] = True
+            since = row.get("ready", row.get("started"))
+            if since is not None:
+                self.setups.append(self.clock() - since)
+        if samples and samples[-1][1] == it:
+            samples.pop()  # the same iteration again (a checkpoint's report, the last one)
+        samples.append((t, it))
+        (t0, i0), (t1, i1) = samples[0], samples[-1]
+        if i1 > i0 and t1 > t0:
+            row["rate"] = (i1 - i0) / (t1 - t0)
+
+    def speed(self, setting: Any) -> tuple[float, bool]:
+        """Iterations per second of a trial of ``setting`` that has measured none yet: the
+        median of its setting's measured trials, else (guessed: True) the median of the
+        measured settings, else ``PRIOR_IT_PER_S``."""
+        by: dict[Any, list[float]] = {}
+        for r in self.rows.values():
+            if r.get("rate"):
+                by.setdefault(r.get("setting"), []).append(r["rate"])
+        if setting in by:
+            return statistics.median(by[setting]), False
+        known = [statistics.median(v) for v in by.values()]
+        return (_median(known) or PRIOR_IT_PER_S), True
+
+    def left_s(self, row: dict[str, Any], now: float) -> tuple[float, bool]:
+        """Seconds a trial still needs (a waiting one: its start-up too), and whether a guessed
+        speed is in it."""
+        rate, guessed = row.get("rate"), False
+        if not rate:
+            rate, guessed = self.speed(row.get("setting"))
+        setup = _median(self.setups) or 0.0
+        if row["status"] == "RUNNING":
+            if not row.get("trained"):
+                setup = max(0.0, setup - (now - row.get("ready", row.get("started", now))))
+            else:
+                setup = 0.0
+        return setup + _left(row) / rate, guessed
+
+    def capacity(self, trials: list) -> int:
+        """Trials the cluster's live nodes hold at once (0 if unknown)."""
+        try:
+            import ray
+
+            asked = trials[0].placement_group_factory.required_resources
+            need = {k: v for k, v in asked.items() if v > 0}
+            nodes = [n["Resources"] for n in ray.nodes() if n.get("Alive")]
+            return sum(min(int(n.get(k, 0) // v) for k, v in need.items()) for n in nodes)
+        except Exception:  # no Ray here (tests), or a Tune without these fields
+            return 0
+
+    def eta(self, trials: list | None = None) -> tuple[float | None, bool]:
+        """Seconds until every trial is done, and whether a guessed speed is in it: the
+        running trials' time left, then the waiting ones (retried first, then Tune's order)
+        on the first slot to free up (``schedule``)."""
+        now = self.clock()
+        running, waiting, guessed = [], [], False
+        for status in ("RUNNING", "RETRYING", "PENDING"):
+            for r in self.rows.values():
+                if r["status"] != status or (status != "RUNNING" and _left(r) == 0):
+                    continue
+                s, g = self.left_s(r, now)
+                guessed |= g
+                (running if status == "RUNNING" else waiting).append(s)
+        if not running and not waiting:
+            return 0.0, False
+        slots = self.slots or max(self.capacity(trials or []), self.most_running, 1)
+        return schedule(running, waiting, slots), guessed
+
     def table(self, trials: list) -> None:
-        self._last_table = time.monotonic()
-        for t in trials:
-            self._row(t)
+        self._last_table = now = self.clock()
+        self._sync(trials)
         counts: dict[str, int] = {}
         for r in self.rows.values():
             counts[r["status"]] = counts.get(r["status"], 0) + 1
-        elapsed = time.monotonic() - (self._t0 or time.monotonic())
-        self._say(
+        elapsed = now - (self._t0 if self._t0 is not None else now)
+        eta, guessed = self.eta(trials)
+        head = (
             "trials: "
             + ", ".join(f"{n} {s.lower()}" for s, n in sorted(counts.items()))
-            + f"; elapsed {duration(elapsed)}, ETA {duration(self.eta())}"
+            + f"; elapsed {duration(elapsed)}, ETA {'~' if guessed else ''}{duration(eta)}"
         )
-        print(
+        lines = [
             f"  {'trial':<28} {'status':<9} {'iter':>11} {'it/s':>7} {'ETA':>7} "
             f"{'val_acc':>8} {'steps':>6}"
-        )
+        ]
         for name, r in sorted(self.rows.items()):
             it = f"{_fmt(r.get('iteration'), 'd')}/{_fmt(r.get('total'), 'd')}"
-            eta = _left(r) / r["rate"] if r["status"] == "RUNNING" and r.get("rate") else None
-            print(
+            left = "-"
+            if r["status"] == "RUNNING":
+                s, g = self.left_s(r, now)
+                left = duration(s) if r.get("rate") else "~" + duration(s)
+            lines.append(
                 f"  {name:<28} {r['status']:<9} {it:>11} {_fmt(r.get('rate'), '.2f'):>7} "
-                f"{duration(eta):>7} {_fmt(r.get('val_acc'), '.3f'):>8} "
-                f"{_fmt(r.get('val_steps'), '.2f'):>6}",
-                flush=True,
+                f"{left:>7} {_fmt(r.get('val_acc'), '.3f'):>8} "
+                f"{_fmt(r.get('val_steps'), '.2f'):>6}"
             )
-
-    def eta(self) -> float | None:
-        """Seconds until every trial still running or pending is done, at the summed speed of
-        the running ones (None while no speed is known)."""
-        speed = sum(r.get("rate") or 0 for r in self.rows.values() if r["status"] == "RUNNING")
-        left = sum(_left(r) for r in self.rows.values() if r["status"] not in ("DONE", "FAILED"))
-        if left == 0:
-            return 0.0
-        return left / speed if speed > 0 else None
+        self._say(head, *lines)
 
 
 def _left(row: dict[str, Any]) -> int:

@@ -22,6 +22,10 @@ from trainables.trainable import Trial, resolve_device
 
 
 class Sink(Protocol):
+    """Where a trial's results go. A sink may also have ``progress(iteration, doing)``, told
+    where the trial is (``doing``: 'testing' before the fixed test games, 'training' after
+    each training iteration) for a launcher's progress lines; it stores nothing."""
+
     def start(self, iteration: int, config: dict) -> None: ...
     def metrics(self, rows: list[dict]) -> None: ...
     def evals(self, rows: list[dict]) -> None: ...
@@ -58,8 +62,10 @@ def run_trial(
     m = cfg.game.num_choices
     games = {s: test_games(trial.ds, s, num_choices=m) for s in SPLITS}
     ident = _ident(cfg)
+    progress = getattr(sink, "progress", None) or _no_progress
     last: dict[str, float] = {}
     if trial.iteration == 0:
+        progress(0, "testing")
         _evaluate(trial, games, sink, ident)
     buffer: list[dict] = []
     try:
@@ -72,15 +78,21 @@ def run_trial(
             buffer.append({**ident, "iteration": i, **row})
             last.update({k: v for k, v in row.items() if not math.isnan(v)})
             if i % cfg.test_every == 0 or i == cfg.optim.iterations:
+                progress(i, "testing")
                 last.update(_evaluate(trial, games, sink, ident))
             if i % cfg.flush_every == 0 or i == cfg.optim.iterations:
                 sink.metrics(buffer)
                 buffer = []
                 sink.checkpoint(trial.state_bytes(), i, {"iteration": i, **last})
+            progress(i, "training")
     finally:
         if buffer:  # keep the rows up to a failure
             sink.metrics(buffer)
     return {"iteration": trial.iteration, **last}
+
+
+def _no_progress(iteration: int, doing: str) -> None:
+    pass
 
 
 def _evaluate(trial: Trial, games, sink: Sink, ident: dict) -> dict[str, float]:

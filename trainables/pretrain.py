@@ -6,14 +6,19 @@ stroke a gradient towards lines it does not yet touch); the loss, back-propagate
 differentiable renderer, is the mean of d_1..d_T (``pretrain_weights=mean``) or Learning to
 Paint's discounted return of the per-step improvements d_(t-1) - d_t (``discounted``).
 Pretrained senders are cached by content: dataset, canvas and sender config; a file lock
-keeps two writers apart.
+keeps two writers apart (its holder's pid beside it, for the one who waits to name).
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import hashlib
 import io
 import json
+import os
+import socket
+import time
 from pathlib import Path
 
 import numpy as np
@@ -212,11 +217,65 @@ def _bar(total: int, on: bool):
     return tqdm(total=total, desc="pretrain sender", unit="it", mininterval=2.0)
 
 
-def pretrained_sender(cfg: TrialConfig, progress: bool = False, dataset=None) -> bytes:
-    """The cached pretrained sender's state bytes; pretrains on first use (under a file lock),
-    with ``pretrain_threads`` torch threads whoever calls, so the sender is one per key."""
-    from filelock import FileLock
+LOCK_NEWS_S = 30.0
+"""How often a process waiting for another's pretraining of the same sender says so
+(``$SKETCHSWEEP_HEARTBEAT_S``, the launcher's longest silence, overrides it)."""
 
+
+def lock_news_s() -> float:
+    return float(os.environ.get("SKETCHSWEEP_HEARTBEAT_S", LOCK_NEWS_S))
+
+
+def _holder(pid_file: Path) -> str:
+    """Who holds a sender's lock, from the pid file its holder wrote beside it."""
+    try:
+        who = json.loads(pid_file.read_text())
+        where = "" if who["host"] == socket.gethostname() else f" on {who['host']}"
+        since = time.strftime("%H:%M:%S", time.localtime(who["since"]))
+        return f"pid {who['pid']}{where} (since {since})"
+    except Exception:  # no pid file yet, or an older holder that writes none
+        return "another process (pid unknown)"
+
+
+@contextlib.contextmanager
+def sender_lock(path: Path, log=None, every: float | None = None):
+    """The file lock ``<path>.lock`` of one cached sender, held while inside; its holder's pid
+    in ``<path>.lock.pid`` meanwhile. While another process holds it, ``log`` (if given) gets a
+    line at once and then every ``every`` s (``lock_news_s()``) naming the lock and its holder."""
+    from filelock import FileLock, Timeout
+
+    lock_path = f"{path}.lock"
+    pid_file = Path(f"{lock_path}.pid")
+    every = lock_news_s() if every is None else every
+    lock = FileLock(lock_path)
+    try:
+        lock.acquire(timeout=0)
+    except Timeout:
+        t0 = time.monotonic()
+        if log is not None:
+            log(f"waiting for {lock_path}: {_holder(pid_file)} is pretraining the same sender")
+        while True:
+            try:
+                lock.acquire(timeout=every)
+                break
+            except Timeout:
+                if log is not None:
+                    waited, who = round(time.monotonic() - t0), _holder(pid_file)
+                    log(f"still waiting for {lock_path} ({waited} s so far), held by {who}")
+    try:
+        who = {"pid": os.getpid(), "host": socket.gethostname(), "since": time.time()}
+        write_atomic(pid_file, json.dumps(who).encode())
+        yield
+    finally:
+        pid_file.unlink(missing_ok=True)
+        lock.release()
+
+
+def pretrained_sender(cfg: TrialConfig, progress: bool = False, dataset=None, log=None) -> bytes:
+    """The cached pretrained sender's state bytes; pretrains on first use (under a file lock),
+    with ``pretrain_threads`` torch threads whoever calls, so the sender is one per key.
+    While another process holds the lock, ``log`` (``print`` if ``progress``) says so every
+    ``lock_news_s()``."""
     from trainables.data import load_dataset
 
     ds = dataset if dataset is not None else load_dataset(cfg.data, size=cfg.agent.canvas_size)
@@ -224,7 +283,9 @@ def pretrained_sender(cfg: TrialConfig, progress: bool = False, dataset=None) ->
     folder = cache_dir() / "senders"
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{key}.pt"
-    with FileLock(str(path) + ".lock"):
+    if log is None and progress:
+        log = functools.partial(print, flush=True)
+    with sender_lock(path, log):
         if path.exists():
             try:
                 data = path.read_bytes()

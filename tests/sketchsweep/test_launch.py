@@ -95,20 +95,9 @@ def test_dry_run_lists_trials_and_writes_nothing(write_grid, tmp_path, capsys):
 
 
 def test_dry_run_refuses_what_a_launch_refuses(write_grid, tmp_path, capsys):
-    """A missing dataset, resources no node has, unwritable storage: exit 2 without Ray."""
-    cpus = os.cpu_count()
-    gpus = launch_mod.local_resources()["GPU"]
+    """A missing dataset, unwritable storage: exit 2 without Ray."""
     cases = [
         (dict(dataset=str(tmp_path / "nodata")), f"dataset '{tmp_path}/nodata' ({tmp_path}/nodata) does not exist"),
-        (
-            dict(resources={"cpu": 1, "gpu": gpus + 1}),
-            f"no node has {gpus + 1:g} GPUs; the cluster's largest node has {gpus:g}: "
-            "lower resources.gpu in the grid",
-        ),
-        (
-            dict(resources={"cpu": cpus + 1, "gpu": 0}),
-            f"no node has {cpus + 1} CPUs; the cluster's largest node has {cpus}",
-        ),
         (dict(storage=str(tmp_path / "file" / "r")), f"storage {tmp_path}/file/r is not writable"),
     ]
     (tmp_path / "file").write_text("")
@@ -118,6 +107,41 @@ def test_dry_run_refuses_what_a_launch_refuses(write_grid, tmp_path, capsys):
         assert message in err and err.count("\n") == 1, err
         assert not ray.is_initialized()
     assert not (tmp_path / "results").exists()
+
+
+def test_dry_run_here_of_trials_this_machine_cannot_run_lists_them_and_warns(
+    write_grid, tmp_path, capsys
+):
+    """Resources no local node has (a cluster's grid, examples/paper.yaml's gpu 0.25 on a
+    CPU machine): the dry run without --address lists the trials, then one warning line, exit
+    0; a launch here still refuses them (test_resources_no_node_can_hold)."""
+    cpus = os.cpu_count()
+    gpus = launch_mod.local_resources()["GPU"]
+    for res in ({"cpu": 1, "gpu": gpus + 0.25}, {"cpu": cpus + 1, "gpu": 0}):
+        path = write_grid(settings=["complete", "one-step"], resources=res)
+        assert main(["launch", str(path), "--dry-run"]) == 0
+        out, err = capsys.readouterr()
+        assert "g: 2 trials" in out and re.search(r"one-step_s0_g0\.85\s+one-step", out), out
+        assert err == (
+            f"warning: this machine ({cpus} CPUs, {gpus:g} GPUs) cannot run these trials "
+            f"(each asks {res['cpu']:g} cpu + {res['gpu']:g} gpu): launch them with --address on "
+            "a cluster that can, or lower resources in the grid\n"
+        ), err
+        assert not ray.is_initialized()
+    assert not (tmp_path / "results").exists()
+
+
+def test_dry_run_of_the_paper_grid(capsys):
+    """examples/paper.yaml (4 cpu + 0.25 gpu a trial) dry-run here: its 25 trials, and a warning
+    unless this machine has a GPU and 4 CPUs."""
+    assert main(["launch", str(ROOT / "examples" / "paper.yaml"), "--dry-run"]) == 0
+    out, err = capsys.readouterr()
+    assert "paper: 25 trials, preset paper" in out and out.count("_g0.85 ") == 25, out
+    here = launch_mod.local_resources()
+    if here["GPU"] < 0.25 or here["CPU"] < 4:
+        assert err.startswith("warning: this machine (") and err.count("\n") == 1, err
+    else:
+        assert err == ""
 
 
 def test_unwritable_storage_missing_dataset_changed_grid(write_grid, tmp_path, capsys):
@@ -342,9 +366,10 @@ HEAD = re.compile(r"trials: .*; elapsed (?P<elapsed>\S+), ETA (?P<eta>\S+)$")
 
 
 def seconds(text: str) -> float:
-    """``45s``, ``1m05s``, ``2h03m`` -> seconds (progress.duration's inverse)."""
-    m = re.fullmatch(r"(?:(\d+)h)?(?:(\d+)m)?(?:(\d+)s)?", text)
-    assert m and text, text
+    """``45s``, ``1m05s``, ``2h03m`` -> seconds (progress.duration's inverse; a ``~`` before
+    it, a guessed speed in the ETA, is dropped)."""
+    m = re.fullmatch(r"~?(?:(\d+)h)?(?:(\d+)m)?(?:(\d+)s)?", text)
+    assert m and text.strip("~"), text
     h, mi, s = (int(g or 0) for g in m.groups())
     return 3600 * h + 60 * mi + s
 
