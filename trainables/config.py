@@ -249,7 +249,7 @@ class AgentConfig:
     frozen_ops: bool = _flag(True)
     """Back-propagate through f_R without storing its layers' inputs (trainables/frozen.py):
     the same gradients bit for bit, a third of the memory (engineering, not science; false
-    only to measure what it saves: ``scripts/ab_frozen_ops.py``)."""
+    only to measure what it saves: ``docs/experiments/scripts/ab_frozen_ops.py``)."""
     sender_width: int = _num(64, 1)
     """Channels of the sender's first ResNet-18 stage (64 = ResNet-18)."""
     sender_noise: float = _num(0.0, 0)

@@ -1,6 +1,6 @@
 """How saturated the receiver's first-step policy is: at init, and in probe checkpoints.
 
-    python scripts/saturation.py [PROBE_DIR ...]
+    python docs/experiments/scripts/saturation.py [PROBE_DIR ...]
 
 For a fresh quick-preset trial with raw and with scaled logits, then for each probe folder
 (``sketchsweep trial --out DIR``, its newest checkpoint), plays 256 greedy seen games and

@@ -1,7 +1,7 @@
 """The cost of recording the viewer's games (trainables/record.py): time per evaluation point
 and bytes per evaluation point and per trial, beside the test games it adds to.
 
-    python scripts/bench_games.py [--preset quick] [--repeats 3] [--sender FILE] [--set k=v ...]
+    python docs/experiments/scripts/bench_games.py [--preset quick] [--repeats 3] [--sender FILE] [--set k=v ...]
 
 Without ``--sender`` the sender is freshly initialised (nothing is pretrained); a pretrained
 sender's canvases hold other strokes, so their PNGs differ somewhat in size.

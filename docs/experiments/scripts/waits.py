@@ -1,6 +1,6 @@
 """What a wait is worth to the receiver, checkpoint by checkpoint (issue "contrast").
 
-    python scripts/waits.py DIR [DIR ...] [--every N] [--games 256]
+    python docs/experiments/scripts/waits.py DIR [DIR ...] [--every N] [--games 256]
 
 For each trial folder (``sketchsweep trial --out DIR``) and each checkpoint it kept (a trial
 keeps its newest two; ``--every N`` takes every N-th, and always the newest), plays 256 seen

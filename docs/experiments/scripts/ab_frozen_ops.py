@@ -1,6 +1,6 @@
 """A/B: a quick train_step with the config field frozen_ops on and off (alternating, 1 thread).
 
-Usage: python scripts/ab_frozen_ops.py [REPEATS]   (docs/benchmarks.md quotes its medians)
+Usage: python docs/experiments/scripts/ab_frozen_ops.py [REPEATS]   (docs/benchmarks.md quotes its medians)
 """
 
 import statistics

@@ -1,7 +1,7 @@
 #!/bin/bash
 # Sweep efficiency (issue 6): two quick trials (seeds 0 and 1 of SETTING, default complete)
 # launched together on two cores, against the same two one after the other with `sketchsweep trial`.
-# Usage: [SETTING=complete] bash scripts/sweep_efficiency.sh [WORKDIR]   (default: ./sweep_efficiency)
+# Usage: [SETTING=complete] bash docs/experiments/scripts/sweep_efficiency.sh [WORKDIR]   (default: ./sweep_efficiency)
 # Prints the wall clocks and the ratio; /usr/bin/time -v logs (peak RSS) land in WORKDIR.
 set -euo pipefail
 work=${1:-sweep_efficiency}

@@ -5,10 +5,10 @@ one core each; a finished probe (its metrics reach the last iteration) is not ru
 Then ``--summary`` prints, per probe, the mean training steps at iterations 30 and the last,
 validation accuracy, the k-step probes and the first step's pi_R(wait).
 
-    python scripts/probe_rows.py --out /tmp/probes --iterations 60 --seeds 0-4 \\
+    python docs/experiments/scripts/probe_rows.py --out /tmp/probes --iterations 60 --seeds 0-4 \\
         --probe ref --probe noise:sender_noise=0.05 --settings complete [--jobs 2]
-    python scripts/probe_rows.py --out /tmp/probes --summary   # a row per probe trial
-    python scripts/probe_rows.py --out /tmp/probes --levers    # counted per probe, setting
+    python docs/experiments/scripts/probe_rows.py --out /tmp/probes --summary   # a row per probe trial
+    python docs/experiments/scripts/probe_rows.py --out /tmp/probes --levers    # counted per probe, setting
 """
 
 from __future__ import annotations
