@@ -22,6 +22,7 @@ import pyarrow.fs as pafs
 from sketchsweep.storage import join, list_dirs, list_files, read_bytes, read_parts, resolve
 from trainables import columns
 from trainables.errors import UserError
+from trainables.mirror import is_uri
 
 _PANDAS = {"str": "str", "int64": "int64", "float64": "float64", "bool": "bool"}  # else object
 
@@ -61,7 +62,7 @@ class Results:
 
     @property
     def is_local(self) -> bool:
-        return "://" not in self.path
+        return not is_uri(self.path)
 
     def sketch_trials(self) -> list[str]:
         """Trials with a sketches folder."""

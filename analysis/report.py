@@ -20,6 +20,7 @@ from analysis import conventions, curves, html, stats, tables
 from analysis.aggregate import label, setting_rank
 from analysis.load import Results, exists, load
 from trainables.errors import UserError
+from trainables.mirror import is_uri
 
 FIXED_OUTPUTS = [
     "curves.png", "steps.png", "kstep.png", "kstep_ref.png", "table1.csv", "table1.md",
@@ -65,7 +66,7 @@ def slug(setting: str, gamma: float) -> str:
 
 def default_out(exp_dir: str) -> Path:
     """``<exp_dir>/analysis`` for a local folder; ``./<NAME>-analysis`` here for a URI."""
-    if "://" in exp_dir:
+    if is_uri(exp_dir):
         return Path(exp_dir.rstrip("/").rsplit("/", 1)[-1] + "-analysis")
     return Path(exp_dir) / "analysis"
 

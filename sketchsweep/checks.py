@@ -16,6 +16,7 @@ from sketchsweep.grid import BUNDLED_DATASETS, Grid, GridError, diff
 from sketchsweep.storage import join, resolve
 from trainables.errors import UserError
 from trainables.layouts import folder_problem
+from trainables.mirror import is_uri
 
 _CODE = re.compile(r"AWS Error ([A-Z_]+)")
 _DENIED = ("ACCESS_DENIED", "INVALID_ACCESS_KEY_ID", "SIGNATURE_DOES_NOT_MATCH", "FORBIDDEN")
@@ -61,7 +62,7 @@ def _bucket_missing(uri: str) -> str:
 def check_storage(storage: str) -> None:
     """Reach ``storage`` and write and delete a probe file there; a one-line UserError that
     says which of reaching it, the credentials, the bucket or writing failed."""
-    remote, missing = "://" in storage, False
+    remote, missing = is_uri(storage), False
     try:
         fs, root = resolve(storage)
         if remote:  # reach the endpoint with these credentials, then find the bucket
@@ -119,7 +120,7 @@ def check_dataset(grid: Grid) -> None:
     path = grid.dataset_path
     if path in BUNDLED_DATASETS:
         return
-    if "://" in path:
+    if is_uri(path):
         check_dataset_uri(path)
         return
     problem = folder_problem(path)

@@ -15,6 +15,7 @@ from typing import Any
 
 from trainables.errors import UserError
 from trainables.files import write_atomic
+from trainables.mirror import is_uri
 
 
 def parse_sets(items: list[str] | None) -> dict[str, str]:
@@ -45,7 +46,7 @@ def _check_dataset(dataset: str) -> None:
     from sketchsweep.checks import check_dataset_uri
     from sketchsweep.grid import BUNDLED_DATASETS
 
-    if "://" in dataset:
+    if is_uri(dataset):
         check_dataset_uri(dataset)
         return
     from trainables.layouts import folder_problem

@@ -15,6 +15,7 @@ import numpy as np
 from trainables.config import DataConfig, make_config
 from trainables.data import SPLITS, DataError, Dataset, describe, load_dataset
 from trainables.errors import UserError
+from trainables.mirror import is_uri
 
 THUMB = 48
 """Side of one thumbnail in the contact sheet, in pixels."""
@@ -35,7 +36,7 @@ def data_config(dataset: str, sets: list[str] | None = None) -> DataConfig:
     for key in over:
         if key not in fields:
             raise UserError(f"--set {key}: not a data field: use one of {', '.join(fields[1:])}")
-    if "://" in dataset:
+    if is_uri(dataset):
         from sketchsweep.checks import check_dataset_uri
 
         check_dataset_uri(dataset)

@@ -36,6 +36,7 @@ from trainables.config import (
     unknown_fields,
 )
 from trainables.errors import UserError
+from trainables.mirror import is_uri
 
 BUNDLED_DATASETS = ("emoji40",)
 _AXES = ("setting", "seed", "gamma", "dataset")
@@ -87,7 +88,7 @@ class Grid:
     @property
     def dataset_path(self) -> str:
         """The dataset as trials see it: a bundled name, else an absolute path."""
-        if self.dataset in BUNDLED_DATASETS or "://" in self.dataset:
+        if self.dataset in BUNDLED_DATASETS or is_uri(self.dataset):
             return self.dataset
         return os.path.abspath(os.path.expanduser(self.dataset))
 

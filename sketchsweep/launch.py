@@ -52,6 +52,7 @@ from sketchsweep.storage import (
 from trainables.columns import flat_trial_name
 from trainables.errors import UserError
 from trainables.files import write_atomic
+from trainables.mirror import is_uri
 
 # Tune's own files stay small: no CSV/JSON/TensorBoard loggers (our Parquet has every row).
 TUNE_ENV = {
@@ -99,7 +100,7 @@ def _launch(
     grid = load(grid_path)
     trials = grid.trials()
     storage_arg, storage = storage, storage or grid.storage
-    if "://" not in storage:
+    if not is_uri(storage):
         storage = os.path.abspath(os.path.expanduser(storage))
     exp_dir = join(storage, grid.name)
     check_storage(storage)
@@ -259,7 +260,7 @@ def loopback_only():
 def warn_local_storage(storage: str) -> None:
     import ray
 
-    if "://" not in storage and len([n for n in ray.nodes() if n.get("Alive")]) > 1:
+    if not is_uri(storage) and len([n for n in ray.nodes() if n.get("Alive")]) > 1:
         print(
             f"warning: storage {storage} is a local path on a multi-node cluster: every node "
             "must see it (NFS), else use s3:// or gs://",

@@ -29,6 +29,7 @@ import numpy as np
 
 from trainables.columns import METRIC_COLUMNS
 from trainables.errors import UserError
+from trainables.mirror import is_uri
 
 LOGGERS = ("tensorboard", "wandb", "mlflow")
 TUNE_LOGGERS = ("wandb", "mlflow")
@@ -59,7 +60,7 @@ def check_loggers(loggers: tuple[str, ...], storage: str, exp_dir: str = "") -> 
             raise UserError(
                 "loggers: tensorboard needs tensorboardX: pip install tensorboardX"
             ) from None
-        if "://" in storage:
+        if is_uri(storage):
             raise UserError(
                 f"loggers: tensorboard writes local event files, not to {storage}: use a local "
                 "or NFS storage, or remove tensorboard from loggers"
@@ -69,7 +70,7 @@ def check_loggers(loggers: tuple[str, ...], storage: str, exp_dir: str = "") -> 
 def local_folder(exp_dir: str) -> str:
     """Where the driver's loggers write files: the experiment's folder when it is local, else
     the working directory (W&B's and MLflow's own default)."""
-    return os.getcwd() if "://" in exp_dir else os.path.abspath(exp_dir)
+    return os.getcwd() if is_uri(exp_dir) else os.path.abspath(exp_dir)
 
 
 def mlflow_uri(exp_dir: str) -> str:

@@ -25,6 +25,7 @@ import pyarrow.parquet as pq
 
 from trainables import columns
 from trainables.files import write_atomic
+from trainables.mirror import is_uri
 
 _ARROW = {
     "str": pa.string(), "int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_(),
@@ -51,7 +52,7 @@ class StorageWarning(UserWarning):
 
 def resolve(uri: str) -> tuple[pafs.FileSystem, str]:
     """The filesystem and path of a local folder or a ``scheme://`` URI."""
-    if "://" in uri:
+    if is_uri(uri):
         return pafs.FileSystem.from_uri(uri)
     return pafs.LocalFileSystem(), os.path.abspath(os.path.expanduser(uri))
 

@@ -24,8 +24,9 @@ INDEX = ".sketchsweep-mirror.json"
 CHUNK = 1 << 20
 
 
-def is_uri(dataset: str) -> bool:
-    return "://" in dataset
+def is_uri(path: str) -> bool:
+    """Whether ``path`` is a URI (``s3://...``, ``gs://...``) rather than a local path."""
+    return "://" in path
 
 
 def mirror_path(uri: str) -> Path:

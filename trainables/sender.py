@@ -13,9 +13,6 @@ from torch import nn
 IN_PLANES = 5
 
 
-NORMS = ("batch", "group")
-
-
 def _norm(ch: int, kind: str) -> nn.Module:
     # batch [ref]: Learning to Paint's BatchNorm, trained in pretraining and frozen (eval) in
     # the game, so a game's strokes never depend on the rest of its batch. group (ours):
