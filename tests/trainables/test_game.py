@@ -225,7 +225,8 @@ def test_tiny_trial_learns_above_chance():
                       pretrain_iterations=100, pretrain_batch=16, setting="sender-fixed",
                       iterations=200, val_every=100, test_every=200, flush_every=100,
                       timeout_reward=-1.0, bootstrap_last=False, backbone_input="imagenet",
-                      scale_logits=True, sender_norm="group", mask_ended=True)
+                      scale_logits=True, sender_norm="group", mask_ended=True,
+                      strokes_per_step=5)  # the machinery, at five strokes a step
     sink = MemorySink()
     run_trial(cfg, sink)
     first = [r for r in sink.eval_rows if r["iteration"] == 0 and r["split"] == "seen"][0]
