@@ -1,0 +1,34 @@
+"""docs/results.md's headline tables are rebuilt from the committed Parquet
+(docs/results/data/<experiment>/): each experiment's table, as ``analysis.headline`` makes
+it, stands in the page verbatim, and each folder says which command and commit made it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from analysis.headline import headline, to_markdown
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+DATA = DOCS / "results" / "data"
+PAGE = (DOCS / "results.md").read_text()
+EXPERIMENTS = sorted(p for p in DATA.iterdir() if (p / "evals").is_dir()) if DATA.is_dir() else []
+
+
+def test_there_is_committed_data():
+    assert EXPERIMENTS, "docs/results/data/ holds no experiment"
+
+
+@pytest.mark.parametrize("folder", EXPERIMENTS, ids=[p.name for p in EXPERIMENTS])
+def test_headline_table_is_rebuilt_from_the_parquet(folder):
+    table = to_markdown(headline(folder))
+    assert table in PAGE, f"docs/results.md does not hold {folder.name}'s table:\n{table}"
+
+
+@pytest.mark.parametrize("folder", EXPERIMENTS, ids=[p.name for p in EXPERIMENTS])
+def test_each_run_names_its_command_and_commit(folder):
+    runs = (folder / "RUNS.md").read_text()
+    for trial in headline(folder)["trial"]:
+        line = next((x for x in runs.splitlines() if f"`{trial}`" in x), None)
+        assert line and "python -m sketchsweep" in line and "commit" in line, trial
