@@ -30,8 +30,9 @@ from ray import tune
 
 from sketchsweep.fmt import duration
 from trainables.columns import flat_trial_name
+from trainables.pretrain import LOCK_NEWS_S, lock_news_s
 
-HEARTBEAT_S = 30.0
+HEARTBEAT_S = LOCK_NEWS_S
 """The longest a launch stays silent (``$SKETCHSWEEP_HEARTBEAT_S`` overrides it)."""
 WINDOW = 10
 """A trial's speed is measured over its latest this many reports (about a minute of it)."""
@@ -44,7 +45,8 @@ _current: Heartbeat | None = None
 
 
 def heartbeat_s() -> float:
-    return float(os.environ.get("SKETCHSWEEP_HEARTBEAT_S", HEARTBEAT_S))
+    """The launch's longest silence: the one setting the sender lock's waiters read too."""
+    return lock_news_s()
 
 
 def _stamp(line: str) -> str:
