@@ -33,6 +33,13 @@ def _configure(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
         metavar="ITERATION",
         help="evaluation point of Table 1 and the conventions (default each trial's last)",
     )
+    p.add_argument(
+        "--conventions",
+        choices=("ours", "reference", "both"),
+        default="ours",
+        help="the symbolicity and semanticity measure: ours, the reference's, or both "
+        "(docs/fidelity.md says how they differ)",
+    )
     return p
 
 
@@ -40,7 +47,15 @@ def run(args: argparse.Namespace, **hooks: Any) -> int:
     """Write the analysis; raises UserError for a bad folder or setting (the CLI exits 2)."""
     from analysis.report import write_report
 
-    path = write_report(args.experiment, out=args.out, setting=args.setting, at=args.at, **hooks)
+    measures = ("ours", "reference") if args.conventions == "both" else (args.conventions,)
+    path = write_report(
+        args.experiment,
+        out=args.out,
+        setting=args.setting,
+        at=args.at,
+        measures=measures,
+        **hooks,
+    )
     page = path.with_name("report.html")
     print(f"wrote {path}" + (f" and {page}" if page.exists() else ""))
     return 0

@@ -28,6 +28,7 @@ from analysis.convention_plots import (  # noqa: F401  (the figures, re-exported
     tsne_plot,
 )
 from analysis.load import NoData, Results
+from trainables.errors import UserError
 
 FeaturesFn = Callable[[np.ndarray, str], np.ndarray]
 VectorsFn = Callable[[list[str]], np.ndarray]
@@ -64,17 +65,73 @@ def symbolicity(
         return float(clf.score(x_te, y_te))
 
 
-def _cosine_upper(x: np.ndarray) -> np.ndarray:
-    """Cosine similarity of every pair of rows of ``x`` [C, D], upper triangle i < j, [C(C-1)/2]."""
+def symbolicity_reference(
+    features: np.ndarray,
+    labels: np.ndarray,
+    seed: int = 0,
+    train_per_class: int = 7,
+    epochs: int = 701,
+    lr: float = 1e-4,
+    batch: int = 8,
+    eval_every: int = 10,
+) -> float:
+    """The reference's symbolicity (``classification/train.py``): a linear layer with softmax on
+    the frozen ``features`` [N, D], trained by Adam (``lr``, betas 0.9/0.999, cross-entropy,
+    batches of ``batch``, shuffled) for ``epochs`` epochs on the first ``train_per_class``
+    canvases of each class in their order; tested on the rest every ``eval_every`` epochs. It
+    returns the best test accuracy seen, as the reference keeps its maximum."""
+    import torch
+
+    labels = np.asarray(labels)
+    classes = np.unique(labels)
+    if len(classes) < 2:
+        raise NoData("symbolicity needs at least two classes")
+    rank = np.zeros(len(labels), np.int64)  # the index of a canvas within its class
+    for c in classes:
+        rank[labels == c] = np.arange(int((labels == c).sum()))
+    train, test = rank < train_per_class, rank >= train_per_class
+    if not test.any():
+        raise NoData(
+            f"the reference's symbolicity needs more than {train_per_class} canvases a class"
+        )
+    index = {c: i for i, c in enumerate(classes)}
+    y = torch.tensor([index[c] for c in labels])
+    x = torch.as_tensor(np.asarray(features, np.float32))
+    with one_thread():
+        gen = torch.Generator().manual_seed(seed)
+        torch.manual_seed(seed)
+        layer = torch.nn.Linear(x.shape[1], len(classes))
+        opt = torch.optim.Adam(layer.parameters(), lr=lr, betas=(0.9, 0.999))
+        x_tr, y_tr = x[torch.from_numpy(train)], y[torch.from_numpy(train)]
+        x_te, y_te = x[torch.from_numpy(test)], y[torch.from_numpy(test)]
+        best = 0.0
+        for epoch in range(epochs):
+            for rows in torch.randperm(len(x_tr), generator=gen).split(batch):
+                opt.zero_grad()
+                torch.nn.functional.cross_entropy(layer(x_tr[rows]), y_tr[rows]).backward()
+                opt.step()
+            if epoch % eval_every == 0:
+                with torch.no_grad():
+                    acc = (layer(x_te).argmax(1) == y_te).float().mean().item()
+                best = max(best, acc)
+    return float(best)
+
+
+def _cosines(x: np.ndarray, pairs: str) -> np.ndarray:
+    """Cosine similarity of pairs of rows of ``x`` [C, D]: ``upper`` the pairs i < j,
+    [C(C-1)/2]; ``all`` every ordered pair, i = j included, [C * C]."""
     x = x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-12)
     sim = x @ x.T
-    return sim[np.triu_indices(len(x), k=1)]
+    return sim.ravel() if pairs == "all" else sim[np.triu_indices(len(x), k=1)]
 
 
-def semanticity(features: np.ndarray, labels: np.ndarray, class_vectors: np.ndarray) -> float:
+def semanticity(
+    features: np.ndarray, labels: np.ndarray, class_vectors: np.ndarray, pairs: str = "upper"
+) -> float:
     """Pearson r between the class-pair cosine similarities of the per-class mean features and
-    those of the class word vectors (``class_vectors`` [C, d], row c = label c). Only classes
-    present in ``labels`` count. (r of similarities = r of cosine distances 1 - sim.)"""
+    those of the class word vectors (``class_vectors`` [C, d], row c = label c), over the pairs
+    i < j (``pairs="upper"``) or every ordered pair (``"all"``). Only classes present in
+    ``labels`` count. (r of similarities = r of cosine distances 1 - sim.)"""
     from scipy.stats import pearsonr
 
     labels = np.asarray(labels)
@@ -82,7 +139,23 @@ def semanticity(features: np.ndarray, labels: np.ndarray, class_vectors: np.ndar
     if len(classes) < 3:
         raise NoData("semanticity needs at least three classes")
     means = np.stack([features[labels == c].mean(axis=0) for c in classes])
-    return float(pearsonr(_cosine_upper(means), _cosine_upper(class_vectors[classes]))[0])
+    return float(pearsonr(_cosines(means, pairs), _cosines(class_vectors[classes], pairs))[0])
+
+
+def semanticity_reference(
+    features: np.ndarray, labels: np.ndarray, class_vectors: np.ndarray
+) -> float:
+    """The reference's semanticity (``semantic_correlation``): ``semanticity`` over every
+    ordered pair of classes, i = j included (each pair counts twice, and the C diagonal pairs
+    are 1 on both sides)."""
+    return semanticity(features, labels, class_vectors, pairs="all")
+
+
+MEASURES: dict[str, tuple[Callable[..., float], Callable[..., float]]] = {
+    "ours": (symbolicity, semanticity),
+    "reference": (symbolicity_reference, semanticity_reference),
+}
+"""(symbolicity, semanticity) of each measure; docs/fidelity.md says how the two differ."""
 
 
 # ---------------------------------------------------------------- features
@@ -231,17 +304,33 @@ def _vectors(vectors_fn: VectorsFn, names: Sequence[str], cache: dict) -> np.nda
     return cache[key]
 
 
-def _measures(feats, labels, names, seed, vectors_fn, cache) -> dict[str, float]:
-    """Both measures, NaN (with a warning) where one cannot be taken."""
+def _measures(feats, labels, names, seed, vectors_fn, cache, measure) -> dict[str, float]:
+    """Both values of ``measure`` (a key of MEASURES), NaN (with a warning) where one cannot be
+    taken."""
+    sym_fn, sem_fn = MEASURES[measure]
     vec = _vectors(vectors_fn, names, cache)
     out = {"symbolicity": math.nan, "semanticity": math.nan}
-    try:
-        out["symbolicity"] = symbolicity(feats, labels, seed=seed)
-        if vec is not None:
-            out["semanticity"] = semanticity(feats, labels, vec)
-    except NoData as e:
-        warnings.warn(str(e), stacklevel=3)
+    takes = {"symbolicity": lambda: sym_fn(feats, labels, seed=seed)}
+    if vec is not None:
+        takes["semanticity"] = lambda: sem_fn(feats, labels, vec)
+    for name, take in takes.items():
+        try:
+            out[name] = take()
+        except NoData as e:
+            warnings.warn(str(e), stacklevel=3)
     return out
+
+
+def check_measures(measures: Sequence[str]) -> tuple[str, ...]:
+    """``measures`` as a tuple of MEASURES keys; UserError naming the choices otherwise."""
+    bad = [m for m in measures if m not in MEASURES]
+    if bad or not measures:
+        raise UserError(
+            f"unknown convention measure {', '.join(bad) or '(none)'}: use "
+            + ", ".join(MEASURES)
+            + " or both"
+        )
+    return tuple(dict.fromkeys(measures))
 
 
 def convention_per_trial(
@@ -252,49 +341,54 @@ def convention_per_trial(
     images_fn: ImagesFn | None = None,
     sketches: list[Sketches] | None = None,
     images: Sketches | None | str = "auto",
+    measures: Sequence[str] = ("ours",),
 ) -> pd.DataFrame:
-    """A row per trial (trial, setting, seed, gamma, iteration, symbolicity, semanticity), plus
-    reference rows of setting ``images``: the dataset's seen images through the same features,
-    once per trial seed (the seed sets the classifier's split). The split seed of a trial is
-    its seed. ``sketches`` and ``images`` (None: no reference rows) skip recomputing features."""
+    """A row per trial and measure (measure, trial, setting, seed, gamma, iteration,
+    symbolicity, semanticity), plus reference rows of setting ``images``: the dataset's seen
+    images through the same features, once per trial seed (the seed sets the classifier's
+    split). The split seed of a trial is its seed. ``sketches`` and ``images`` (None: no
+    reference rows) skip recomputing features. ``measures``: keys of MEASURES."""
+    measures = check_measures(measures)
     features_fn = features_fn or default_features_fn()
     vectors_fn = vectors_fn or default_vectors
     images_fn = images_fn or dataset_images
     if sketches is None:
         sketches = sketch_features(results, at=at, features_fn=features_fn)
-    cache: dict = {}
-    rows = []
-    for s in sketches:
-        m = _measures(s.features, s.labels, s.class_names, s.seed, vectors_fn, cache)
-        rows.append(
-            {
-                "trial": s.trial,
-                "setting": s.setting,
-                "seed": s.seed,
-                "gamma": s.gamma,
-                "iteration": s.iteration,
-                **m,
-            }
-        )
     if isinstance(images, str) and sketches:
         images = reference_images(results, sketches, features_fn, images_fn)
+    played = [(s, s.seed, s.trial, s.setting, s.gamma, s.iteration) for s in sketches]
     if isinstance(images, Sketches):
-        for seed in sorted({s.seed for s in sketches}) or [0]:
-            m = _measures(
-                images.features, images.labels, images.class_names, seed, vectors_fn, cache
-            )
-            rows.append(
-                {
-                    "trial": f"images_s{seed}",
-                    "setting": "images",
-                    "seed": seed,
-                    "gamma": math.nan,
-                    "iteration": -1,
-                    **m,
-                }
-            )
-    cols = ["trial", "setting", "seed", "gamma", "iteration", "symbolicity", "semanticity"]
-    return pd.DataFrame(rows, columns=cols)
+        played += [
+            (images, seed, f"images_s{seed}", "images", math.nan, -1)
+            for seed in sorted({s.seed for s in sketches}) or [0]
+        ]
+    cache: dict = {}
+    rows = [
+        {
+            "measure": measure,
+            "trial": trial,
+            "setting": setting,
+            "seed": seed,
+            "gamma": gamma,
+            "iteration": iteration,
+            **_measures(z.features, z.labels, z.class_names, seed, vectors_fn, cache, measure),
+        }
+        for measure in measures
+        for z, seed, trial, setting, gamma, iteration in played
+    ]
+    return pd.DataFrame(rows, columns=PER_TRIAL_COLUMNS)
+
+
+PER_TRIAL_COLUMNS = [
+    "measure",
+    "trial",
+    "setting",
+    "seed",
+    "gamma",
+    "iteration",
+    "symbolicity",
+    "semanticity",
+]
 
 
 def reference_images(
@@ -329,18 +423,41 @@ def convention_metrics(
     images_fn: ImagesFn | None = None,
     per_trial: pd.DataFrame | None = None,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(symbolicity, semanticity): per (setting, gamma) ``label``, ``mean``, ``sd``, ``n_seeds``
-    and the evaluation ``iteration`` range, ``images`` first (its gamma NaN)."""
+    """(symbolicity, semanticity): per measure and (setting, gamma) ``label``, ``mean``, ``sd``,
+    ``n_seeds`` and the evaluation ``iteration`` range; within a measure ``images`` first (its
+    gamma NaN). The measures keep the order they have in ``per_trial``."""
     if per_trial is None:
         per_trial = convention_per_trial(results, at, features_fn, vectors_fn, images_fn)
     return _aggregate(per_trial, "symbolicity"), _aggregate(per_trial, "semanticity")
 
 
+AGGREGATE_COLUMNS = [
+    "measure",
+    "setting",
+    "gamma",
+    "label",
+    "mean",
+    "sd",
+    "n_seeds",
+    "iteration_min",
+    "iteration_max",
+]
+
+
 def _aggregate(per_trial: pd.DataFrame, value: str) -> pd.DataFrame:
-    cols = ["setting", "gamma", "label", "mean", "sd", "n_seeds", "iteration_min", "iteration_max"]
-    d = per_trial.dropna(subset=[value])
+    parts = [
+        _aggregate_one(d.dropna(subset=[value]), value).assign(measure=measure)
+        for measure, d in per_trial.groupby("measure", sort=False)
+    ]
+    parts = [p for p in parts if not p.empty]
+    if not parts:
+        return pd.DataFrame(columns=AGGREGATE_COLUMNS)
+    return pd.concat(parts, ignore_index=True)[AGGREGATE_COLUMNS]
+
+
+def _aggregate_one(d: pd.DataFrame, value: str) -> pd.DataFrame:
     if d.empty:
-        return pd.DataFrame(columns=cols)
+        return pd.DataFrame(columns=AGGREGATE_COLUMNS[1:])
     out = over_seeds(d, value, by=("setting", "gamma"))
     its = (
         d.groupby(["setting", "gamma"], dropna=False)["iteration"].agg(["min", "max"]).reset_index()
@@ -353,4 +470,4 @@ def _aggregate(per_trial: pd.DataFrame, value: str) -> pd.DataFrame:
     out["label"] = [label(s, g) for s, g in zip(out["setting"], out["gamma"])]
     out = sort_settings(out)
     images = out["setting"] == "images"
-    return pd.concat([out[images], out[~images]], ignore_index=True)[cols]
+    return pd.concat([out[images], out[~images]], ignore_index=True)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import re
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -145,13 +145,16 @@ def write_report(
     features_fn: conventions.FeaturesFn | None = None,
     vectors_fn: conventions.VectorsFn | None = None,
     images_fn: conventions.ImagesFn | None = None,
+    measures: Sequence[str] = ("ours",),
 ) -> Path:
     """Write every output of ``exp_dir`` (a folder or a URI) into ``out`` (default
     ``default_out(exp_dir)``) and return the path of its report.md (report.html beside it: the
     same, and the game viewer). ``at``: the iteration of Table 1 and the conventions
     (default each trial's last evaluation) and of the comparisons between settings;
     ``setting``: the k-step plots' setting (kstep.png our probe val_acc_k, kstep_ref.png the
-    reference's val_ref_acc_k)."""
+    reference's val_ref_acc_k); ``measures``: the convention measures (``conventions.MEASURES``:
+    ours, the reference's, or both)."""
+    measures = conventions.check_measures(measures)
     exp_dir = str(exp_dir)
     log = _Log()
     if not exists(exp_dir):
@@ -212,7 +215,14 @@ def write_report(
             )
         images = conventions.reference_images(results, sketches, features_fn, images_fn)
         per_trial = conventions.convention_per_trial(
-            results, at, features_fn, vectors_fn, images_fn, sketches=sketches, images=images
+            results,
+            at,
+            features_fn,
+            vectors_fn,
+            images_fn,
+            sketches=sketches,
+            images=images,
+            measures=measures,
         )
         sym, sem = conventions.convention_metrics(results, per_trial=per_trial)
         for name, df in (("symbolicity.csv", sym), ("semanticity.csv", sem)):
@@ -223,8 +233,9 @@ def write_report(
     if not sym.empty:
         with log.step("symbolicity.png"):
             chance = 1 / len(sketches[0].class_names) if sketches else None
+            first = sym[sym["measure"] == sym["measure"].iloc[0]]
             log.made["symbolicity.png"] = conventions.plot_symbolicity(
-                sym, out / "symbolicity.png", chance
+                first, out / "symbolicity.png", chance
             )
     _per_setting(results, sketches, out, log)
     md = _write_md(results, out, log, table, comp, sym, sem, kstep_setting)
@@ -265,6 +276,26 @@ def _per_setting(
                 log.made[what] = conventions.evolution_grid(results, s.trial, out / what)
 
 
+MEASURE_TITLES = {
+    "ours": "ours: logistic regression on a stratified 70/30 split; class pairs i < j",
+    "reference": "the reference's: a softmax layer by Adam on 7 canvases a class, its best test "
+    "accuracy; every ordered class pair, i = j included",
+}
+
+
+def _measure_tables(df: pd.DataFrame, value_name: str) -> list[str]:
+    """One table per measure in ``df``, each under the measure's title when there are two."""
+    if df.empty:
+        return ["_not measured (see notes)_", ""]
+    parts = list(df.groupby("measure", sort=False))
+    lines: list[str] = []
+    for measure, d in parts:
+        if len(parts) > 1:
+            lines += [f"**{MEASURE_TITLES[measure]}**", ""]
+        lines += [_table_md(d, value_name), ""]
+    return lines
+
+
 def _write_md(results, out, log, table, comp, sym, sem, kstep_setting) -> Path:
     def img(name: str, caption: str) -> list[str]:
         return (
@@ -290,10 +321,10 @@ def _write_md(results, out, log, table, comp, sym, sem, kstep_setting) -> Path:
     lines += ["## Settings compared: permutation tests over seeds", ""]
     lines += [stats.to_markdown(comp), ""]
     lines += ["## Symbolicity (linear probe on frozen features)", ""]
-    lines += [_table_md(sym, "accuracy") if not sym.empty else "_not measured (see notes)_", ""]
+    lines += _measure_tables(sym, "accuracy")
     lines += img("symbolicity.png", "symbolicity")
     lines += ["## Semanticity (Table 2: Pearson r, feature vs word-vector class similarities)", ""]
-    lines += [_table_md(sem, "correlation") if not sem.empty else "_not measured (see notes)_", ""]
+    lines += _measure_tables(sem, "correlation")
     tsne = [n for n in log.made if n.startswith("tsne_")]
     evol = [n for n in log.made if n.startswith("evolution_")]
     lines += ["## t-SNE of the features (Fig. 4)", ""]

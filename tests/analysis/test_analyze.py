@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import shutil
 
+import pandas as pd
 import pytest
 from analysis_fakes import fake_images, fake_vectors, make_experiment
 
@@ -51,6 +52,19 @@ def test_writes_every_output(experiment, tmp_path):
     )
     assert "| complete | complete (γ=0.95) |" in md[comparisons:]
     assert "No recorded games yet" in (out / "report.html").read_text()  # no games/ here
+
+
+def test_both_convention_measures_in_the_report(experiment, tmp_path):
+    out = tmp_path / "out"
+    argv = [str(experiment), "--out", str(out), "--conventions", "both"]
+    assert cli.main(argv, **HOOKS) == 0
+    md = (out / "report.md").read_text()
+    semanticity = md[md.index("## Semanticity") :]
+    assert "**ours:" in semanticity and "**the reference's:" in semanticity
+    sem = pd.read_csv(out / "semanticity.csv")
+    assert sorted(set(sem["measure"])) == ["ours", "reference"]
+    # the fake's canvases are too few a class for the reference's 7-a-class classifier: a note
+    assert "needs more than 7 canvases a class" in md
 
 
 def test_partial_sweep_is_a_snapshot_with_notes(tmp_path):

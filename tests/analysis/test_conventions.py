@@ -11,6 +11,7 @@ from scipy.stats import pearsonr
 
 from analysis import conventions as cv
 from analysis.load import NoData, load
+from trainables.errors import UserError
 
 
 def test_semanticity_matches_a_direct_computation():
@@ -134,3 +135,64 @@ def test_default_images_and_vectors_fit_together():
     vec = cv.default_vectors(names)
     assert vec.shape == (len(names), 50)
     assert np.isfinite(cv.semanticity(cv.pixel_features(images), labels, vec))
+
+
+def test_the_references_semanticity_takes_every_ordered_pair():
+    """semantic_correlation in the reference loops cate_i over the classes and cate_j over the
+    classes, i = j included, and takes Pearson r of the two lists of cosines."""
+    rng = np.random.default_rng(1)
+    labels = np.repeat(np.arange(4), 3)
+    feats = rng.normal(size=(12, 6))
+    vectors = rng.normal(size=(4, 50))
+    means = [feats[labels == c].mean(0) for c in range(4)]
+
+    def cos(a, b):
+        return a @ b / np.linalg.norm(a) / np.linalg.norm(b)
+
+    x = [cos(vectors[i], vectors[j]) for i in range(4) for j in range(4)]
+    y = [cos(means[i], means[j]) for i in range(4) for j in range(4)]
+    assert cv.semanticity_reference(feats, labels, vectors) == pytest.approx(pearsonr(x, y)[0])
+    # the diagonal (1 on both sides) pulls r up against ours over i < j
+    assert cv.semanticity_reference(feats, labels, vectors) > cv.semanticity(
+        feats, labels, vectors
+    )
+
+
+def test_the_references_symbolicity_trains_on_seven_a_class_and_keeps_its_best():
+    rng = np.random.default_rng(0)
+    labels = np.tile(np.arange(5), 10)  # 10 canvases a class, interleaved: 7 train, 3 test
+    centres = rng.normal(size=(5, 16)) * 5
+    feats = centres[labels] + rng.normal(size=(50, 16))
+    assert cv.symbolicity_reference(feats, labels) == pytest.approx(1.0)
+    noise = rng.normal(size=(300, 16))
+    acc = cv.symbolicity_reference(noise, np.repeat(np.arange(3), 100), epochs=31)
+    # the best of 4 test points on 279 canvases of pure noise: above chance by luck only
+    assert 1 / 3 - 0.05 < acc < 1 / 3 + 0.15
+    with pytest.raises(NoData, match="more than 7"):
+        cv.symbolicity_reference(feats[:35], labels[:35])
+
+
+def test_both_measures_side_by_side_on_a_fake_experiment(experiment):
+    r = load(experiment)
+    with pytest.warns(UserWarning, match="needs more than 7 canvases a class"):
+        per_trial = cv.convention_per_trial(
+            r,
+            features_fn=cv.pixel_features,
+            vectors_fn=fake_vectors,
+            images_fn=fake_images,
+            measures=("ours", "reference"),
+        )
+    assert per_trial["measure"].value_counts().to_dict() == {"ours": 12, "reference": 12}
+    ref = per_trial[per_trial["measure"] == "reference"].set_index("trial")
+    z = r.canvases("complete_s1_g0.85", 40)
+    direct = cv.semanticity_reference(
+        cv.pixel_features(z["canvases"]), z["labels"], fake_vectors(CLASS_NAMES)
+    )
+    assert ref.loc["complete_s1_g0.85", "semanticity"] == pytest.approx(direct)
+    # the fake trials draw too few canvases a class for the reference's 7-a-class split
+    assert ref["symbolicity"].isna().all()
+    sym, sem = cv.convention_metrics(r, per_trial=per_trial)
+    assert sym["measure"].tolist() == ["ours"] * 4
+    assert sem["measure"].tolist() == ["ours"] * 4 + ["reference"] * 4
+    with pytest.raises(UserError, match="unknown convention measure word2vec"):
+        cv.convention_per_trial(r, measures=("word2vec",))
