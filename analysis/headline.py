@@ -76,12 +76,35 @@ def to_markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
+PASS = {"complete": (">=", 0.80), "one-step": ("<=", 0.45)}
+"""The contrast's targets on the seen test games (issue "The paper on a laptop")."""
+
+
+def targets(table: pd.DataFrame) -> str:
+    """One line: for each setting with a target, on how many of its seeds it is met."""
+    parts = []
+    for setting, (op, bound) in PASS.items():
+        d = table[table["setting"] == setting]
+        if d.empty:
+            continue
+        met = d["seen"] >= bound if op == ">=" else d["seen"] <= bound
+        seeds = ", ".join(str(s) for s in d.loc[met, "seed"]) or "none"
+        parts.append(
+            f"{setting} {op} {100 * bound:.0f} % seen on {int(met.sum())} of {len(d)} seeds run "
+            f"(met: {seeds})"
+        )
+    return "Targets: " + "; ".join(parts) + "." if parts else ""
+
+
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 1:
         print("usage: python -m analysis.headline EXPERIMENT_DIR", file=sys.stderr)
         return 2
-    print(to_markdown(headline(args[0])))
+    table = headline(args[0])
+    print(to_markdown(table))
+    print()
+    print(targets(table))
     return 0
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from analysis.headline import headline, to_markdown
+from analysis.headline import headline, targets, to_markdown
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 DATA = DOCS / "results" / "data"
@@ -22,8 +22,11 @@ def test_there_is_committed_data():
 
 @pytest.mark.parametrize("folder", EXPERIMENTS, ids=[p.name for p in EXPERIMENTS])
 def test_headline_table_is_rebuilt_from_the_parquet(folder):
-    table = to_markdown(headline(folder))
-    assert table in PAGE, f"docs/results.md does not hold {folder.name}'s table:\n{table}"
+    table = headline(folder)
+    md = to_markdown(table)
+    assert md in PAGE, f"docs/results.md does not hold {folder.name}'s table:\n{md}"
+    line = targets(table)
+    assert line in PAGE, f"docs/results.md does not hold {folder.name}'s targets line:\n{line}"
 
 
 @pytest.mark.parametrize("folder", EXPERIMENTS, ids=[p.name for p in EXPERIMENTS])
