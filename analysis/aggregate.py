@@ -25,10 +25,15 @@ def split_title(split: str) -> str:
     return SPLIT_TITLES.get(split, split.replace("_", " "))
 
 
+def count(n: int, noun: str) -> str:
+    """``1 trial``, ``3 trials``, ``0 trials``."""
+    n = int(n)
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
 def seeds(n: int) -> str:
     """``1 seed``, ``3 seeds``."""
-    n = int(n)
-    return f"{n} seed" if n == 1 else f"{n} seeds"
+    return count(n, "seed")
 
 
 def label(setting: str, gamma: float) -> str:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import re
+import time
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -16,8 +17,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis import conventions, curves, html, stats, tables
-from analysis.aggregate import label, setting_rank
+from analysis import conventions, curves, html, stats, status, tables
+from analysis.aggregate import count, label, setting_rank
 from analysis.load import Results, exists, load
 from trainables.errors import UserError
 from trainables.mirror import is_uri
@@ -81,43 +82,87 @@ def _clear(out: Path) -> None:
         p.unlink(missing_ok=True)
 
 
-def header(results: Results) -> list[str]:
-    """What the report covers: trials, settings, seeds, iterations, and whether it is a snapshot."""
+def header(results: Results, trials: pd.DataFrame, left_out: list[str]) -> list[str]:
+    """What the report covers: trials, settings, seeds, iterations, where the trials stand
+    (``trials``: ``status.trial_status``) and the trials tested only at iteration 0 that
+    Table 1 and the conventions leave out (``left_out``)."""
     m = results.metrics
     last = m.groupby("trial")["iteration"].max()
-    planned = {t: results.configs.get(t, {}).get("iterations") for t in last.index}
-    running = [t for t, it in last.items() if planned[t] is not None and it < planned[t]]
-    unknown = [t for t in last.index if planned[t] is None]
-    waiting = sorted(set(results.configs) - set(last.index))
     keys = sorted(
         m[["setting", "gamma"]].drop_duplicates().itertuples(index=False),
         key=lambda k: (setting_rank(k[0]), k[1]),
     )
+    planned = sorted({int(p) for p in trials["iterations"].dropna()})
     lines = [
         f"- experiment: `{results.path}`",
-        f"- {len(last)} trials with metrics: {len(keys)} (setting, gamma) "
+        f"- {count(len(last), 'trial')} with metrics: {len(keys)} (setting, gamma) "
         f"({', '.join(label(s, g) for s, g in keys)}), "
         f"seeds {', '.join(str(s) for s in sorted(m['seed'].unique()))}",
         f"- iterations reached per trial: {int(last.min())}–{int(last.max())}"
-        + (
-            f" (configured: {', '.join(str(i) for i in sorted({p for p in planned.values() if p}))})"
-            if any(planned.values())
-            else ""
-        ),
+        + (f" (configured: {', '.join(map(str, planned))})" if planned else ""),
         f"- evaluation points: {results.evals['iteration'].nunique()}, "
         f"evaluation rows: {len(results.evals)}",
+        *status_lines(trials),
     ]
-    if running or waiting:
+    if left_out:
         lines.append(
-            f"- **snapshot**: {len(running)} trials still running"
-            + (f", {len(waiting)} configured with no metrics yet" if waiting else "")
-            + "; numbers will change"
+            f"- Table 1, the comparisons and the conventions leave out "
+            f"{count(len(left_out), 'trial')} tested only at iteration 0, before any training: "
+            + ", ".join(left_out)
         )
-    elif unknown:
-        lines.append(f"- {len(unknown)} trials have no config: cannot tell whether they finished")
-    else:
-        lines.append("- all trials reached their configured iterations")
     return lines
+
+
+def status_lines(trials: pd.DataFrame) -> list[str]:
+    """How many trials stand where, and what "not finished" means; never that a trial runs,
+    as no file says whether a process still writes."""
+    if trials.empty:
+        return ["- where each trial stands: unknown (see the notes)"]
+    n = trials["status"].value_counts()
+    if n.get(status.FINISHED, 0) == len(trials):
+        return ["- all trials reached their configured iterations"]
+    said = ", ".join(f"{n[s]} {s}" for s in status.STATUSES if n.get(s, 0))
+    lines = [
+        f"- trials: {said} (each under Trials below); numbers will change if they go on "
+        "(a relaunch resumes them)"
+    ]
+    if n.get(status.NOT_FINISHED, 0):
+        lines.append(
+            f"- **not finished** ({count(n[status.NOT_FINISHED], 'trial')}): short of the "
+            "iterations asked for, with no word from a launch that it stopped; whether a "
+            "process still trains it, a results folder cannot tell"
+        )
+    if n.get(status.UNKNOWN, 0):
+        lines.append(
+            f"- {count(n[status.UNKNOWN], 'trial')} without a config: cannot tell whether "
+            "they finished"
+        )
+    return lines
+
+
+def trials_md(trials: pd.DataFrame) -> list[str]:
+    """The Trials section: a row per trial with its status, iteration and last write."""
+    now = time.strftime("%Y-%m-%d %H:%M")
+    rows = [
+        "## Trials",
+        "",
+        f"_Where each trial stands by its files at {now}, when this report was made; "
+        "last written: when it last wrote its metrics._",
+        "",
+        "| trial | status | iteration | last written |",
+        "|---|---|---|---|",
+    ]
+    for r in trials.itertuples():
+        its = "?" if r.iterations is None or pd.isna(r.iterations) else int(r.iterations)
+        when = (
+            "–"
+            if math.isnan(r.written)
+            else time.strftime("%Y-%m-%d %H:%M", time.localtime(r.written))
+        )
+        cause = r.error.replace("|", "/").replace("`", "'")
+        state = f"{r.status}: `{cause}`" if cause else r.status
+        rows.append(f"| {r.trial} | {state} | {r.iteration} of {its} | {when} |")
+    return [*rows, ""]
 
 
 def _table_md(df: pd.DataFrame, value_name: str) -> str:
@@ -186,19 +231,23 @@ def write_report(
             m, kstep_setting, out / "kstep_ref.png", probe="val_ref_acc"
         )
 
-    table = tables.table1(results.evals, at=at)
+    trials = pd.DataFrame(columns=status.STATUS_COLUMNS)
+    with log.step("trials"):
+        trials = status.trial_status(results)
+    left_out = status.untrained(results) if at is None else []
+    where = f" at iteration {at}" if at is not None else " after iteration 0" if left_out else ""
+    evals = results.evals[~results.evals["trial"].isin(left_out)]
+    table = tables.table1(evals, at=at)
     with log.step("table1"):
         log.made["table1.csv"] = tables.write_csv(table, out / "table1.csv")
         md = tables.to_markdown(table)
         (out / "table1.md").write_text(md)
         log.made["table1.md"] = out / "table1.md"
         if table.empty:
-            log.notes.append(
-                "table1: no evaluations" + (f" at iteration {at}" if at else "") + " yet"
-            )
+            log.notes.append(f"table1: no evaluations{where} yet")
     comp = pd.DataFrame(columns=stats.COMPARISON_COLUMNS)
     with log.step("comparisons"):
-        comp = stats.compare_settings(results.evals, split=None, at=at)
+        comp = stats.compare_settings(evals, split=None, at=at)
         comp.to_csv(out / "comparisons.csv", index=False)
         log.made["comparisons.csv"] = out / "comparisons.csv"
 
@@ -206,10 +255,9 @@ def write_report(
     sketches: list[conventions.Sketches] = []
     with log.step("conventions"):
         sketches = conventions.sketch_features(results, at=at, features_fn=features_fn)
+        sketches = [s for s in sketches if at is not None or s.iteration > 0]
         if not sketches:
-            log.notes.append(
-                "conventions: no sketches" + (f" at iteration {at}" if at else "") + " yet"
-            )
+            log.notes.append(f"conventions: no sketches{where} yet")
         images = conventions.reference_images(results, sketches, features_fn, images_fn)
         per_trial = conventions.convention_per_trial(
             results, at, features_fn, vectors_fn, images_fn, sketches=sketches, images=images
@@ -227,12 +275,13 @@ def write_report(
                 sym, out / "symbolicity.png", chance
             )
     _per_setting(results, sketches, out, log)
-    md = _write_md(results, out, log, table, comp, sym, sem, kstep_setting)
+    parts = (results, trials, left_out, out, log, table, comp, sym, sem, kstep_setting)
+    md = _write_md(*parts)
     notes = len(log.notes)
     with log.step("report.html"):
         log.made["report.html"] = html.write_html(md, results, out / "report.html")
     if len(log.notes) > notes:  # report.md says why report.html is missing or partial
-        md = _write_md(results, out, log, table, comp, sym, sem, kstep_setting)
+        md = _write_md(*parts)
     return md
 
 
@@ -265,7 +314,7 @@ def _per_setting(
                 log.made[what] = conventions.evolution_grid(results, s.trial, out / what)
 
 
-def _write_md(results, out, log, table, comp, sym, sem, kstep_setting) -> Path:
+def _write_md(results, trials, left_out, out, log, table, comp, sym, sem, kstep_setting) -> Path:
     def img(name: str, caption: str) -> list[str]:
         return (
             [f"![{caption}]({name})", ""]
@@ -273,7 +322,9 @@ def _write_md(results, out, log, table, comp, sym, sem, kstep_setting) -> Path:
             else [f"_{caption}: not drawn (see notes)_", ""]
         )
 
-    lines = ["# sketchsweep analysis", "", *header(results), ""]
+    lines = ["# sketchsweep analysis", "", *header(results, trials, left_out), ""]
+    if (trials["status"] != status.FINISHED).any():
+        lines += trials_md(trials)
     lines += ["## Curves (Fig. 3)", ""]
     lines += img("curves.png", "validation accuracy") + img("steps.png", "average steps")
     lines += img(

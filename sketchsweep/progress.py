@@ -28,7 +28,7 @@ from typing import Any
 
 from ray import tune
 
-from sketchsweep.fmt import duration
+from sketchsweep.fmt import duration, first_line
 from trainables.columns import flat_trial_name
 from trainables.pretrain import LOCK_NEWS_S, lock_news_s
 
@@ -445,15 +445,6 @@ class QuietTune(logging.Filter):
 
     def filter(self, record: logging.LogRecord) -> bool:
         return not str(record.msg).startswith(self.DROP)
-
-
-def first_line(error: Any) -> str:
-    """The line of a (Ray-wrapped) trial error that names the cause."""
-    if error is None:
-        return ""
-    lines = [ln.strip() for ln in str(error).strip().splitlines() if ln.strip()]
-    # Ray appends the original exception as the last line ("ValueError: ..."): prefer it.
-    return lines[-1] if lines else type(error).__name__
 
 
 def resume_command(grid_path: str, address: str | None, storage: str | None) -> str:

@@ -224,3 +224,43 @@ def game_rows(setting, seed, gamma, iteration, images: bool) -> list[dict]:
                 }
             )  # fmt: skip
     return rows
+
+
+def write_point_zero(root: Path, setting: str, seed: int, gamma: float, planned: int) -> None:
+    """A trial that played its iteration-0 test games and trained no further (no metrics): its
+    config, its evaluations and its sketches at iteration 0."""
+    trial = trial_name(setting, seed, gamma)
+    cfg = {"setting": setting, "seed": seed, "gamma": gamma, "iterations": planned,
+           "dataset": "fake", "canvas_size": SIDE}  # fmt: skip
+    (root / "configs" / f"{trial}.json").write_text(json.dumps(cfg))
+    df = pd.DataFrame({"trial": trial, "setting": setting, "seed": seed, "gamma": gamma,
+                       "iteration": 0, "split": list(SPLITS), "acc": [0.01, 0.02, 0.03],
+                       "steps": [7.0, 7.0, 7.0], "games": [300, 300, 100]})  # fmt: skip
+    write_parquet(df, EVALS_COLUMNS, root / "evals" / point_part(trial, 0))
+    write_sketches(root, setting, seed, gamma, 0, np.random.default_rng(seed))
+
+
+def write_sweep_state(root: Path, trials: dict[str, tuple], grid: dict | None = None) -> None:
+    """Tune's experiment state as a driver leaves it (``trial_data``: each trial's state and
+    metadata as JSON text), ``trials[name] = (status, last iteration or None, iterations,
+    error or None)``, an error.txt per error, and ``grid`` as grid.json."""
+    data = []
+    for name, (status, last, iterations, error) in trials.items():
+        setting, seed, gamma = name.rsplit("_s", 1)[0], *name.rsplit("_s", 1)[1].split("_g")
+        flat = {"setting": setting, "seed": int(seed), "gamma": float(gamma),
+                "iterations": iterations}  # fmt: skip
+        state = {"trial_id": name, "status": status, "config": {"trial": flat},
+                 "relative_logdir": name}  # fmt: skip
+        meta = {"error_filename": "error.txt",
+                "last_result": {} if last is None else {"iteration": last}}  # fmt: skip
+        data.append([json.dumps(state), json.dumps(meta)])
+        if error:
+            (root / name).mkdir(parents=True, exist_ok=True)
+            (root / name / "error.txt").write_text(
+                "Failure # 1 (occurred at 2026-12-17_20-15-01)\nTraceback (most recent call "
+                f'last):\n  File "loop.py", line 80\n{error}\n'
+            )
+    state = {"trial_data": data, "runner_data": {}, "stats": {"start_time": 0.0}}
+    (root / "experiment_state-2026-12-17_20-14-32.json").write_text(json.dumps(state))
+    if grid is not None:
+        (root / "grid.json").write_text(json.dumps(grid))

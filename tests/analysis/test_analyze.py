@@ -53,7 +53,7 @@ def test_writes_every_output(experiment, tmp_path):
     assert "No recorded games yet" in (out / "report.html").read_text()  # no games/ here
 
 
-def test_partial_sweep_is_a_snapshot_with_notes(tmp_path):
+def test_partial_sweep_says_where_its_trials_stand_with_notes(tmp_path):
     exp = make_experiment(
         tmp_path / "e",
         seeds=(0, 1),
@@ -67,7 +67,11 @@ def test_partial_sweep_is_a_snapshot_with_notes(tmp_path):
     assert cli.main([str(exp)], **HOOKS) == 0
     out = exp / "analysis"
     md = (out / "report.md").read_text()
-    assert "**snapshot**" in md and "no evaluations yet" in md and "no sketches yet" in md
+    assert (
+        "- trials: 2 not finished" in md
+        and "| complete_s1_g0.85 | not finished | 12 of 100 |" in md
+    )
+    assert "no evaluations yet" in md and "no sketches yet" in md
     assert (out / "curves.png").exists() and (out / "table1.md").exists()
     assert not (out / "symbolicity.png").exists()
 

@@ -23,6 +23,8 @@ import ray
 from sketchsweep_fakes import FAKE, TINY, eta_fits
 from tb_events import read_events, scalars
 
+from analysis.load import load as load_results
+from analysis.status import trial_status
 from sketchsweep import launch as launch_mod
 from sketchsweep.cli import main
 from sketchsweep.grid import load
@@ -230,6 +232,11 @@ def test_failed_trial_is_reported_and_resumed_by_a_relaunch(
     exp = tmp_path / "results" / "g"
     before = parts(exp)
     assert "metrics/retrieve_s3_g0.85__0000005-0000005.parquet" in before
+    # analyze reads the failure from Tune's own state and the trial's error.txt
+    st = trial_status(load_results(str(exp)))
+    assert st[["trial", "status", "iteration", "iterations", "error"]].values.tolist() == [
+        ["retrieve_s3_g0.85", "failed", 5, 6, "RuntimeError: injected failure at iteration 5"]
+    ]
 
     assert fake_launch(path) == 0
     after = parts(exp)
