@@ -13,6 +13,7 @@ import sys
 import time
 from typing import Any
 
+from sketchsweep.heartbeat import Heartbeat, say
 from trainables.errors import UserError
 from trainables.files import write_atomic
 from trainables.mirror import is_uri
@@ -63,27 +64,37 @@ def cmd_launch(args: argparse.Namespace) -> int:
 
 
 def cmd_trial(args: argparse.Namespace) -> int:
-    from trainables.config import make_config
+    with Heartbeat() as hb:  # before torch is imported: a line every heartbeat from the start
+        hb.doing("checking the config, the dataset and --out", tell=False)
+        from trainables.config import make_config
 
-    over = _merge(
-        parse_sets(args.set),
-        setting=args.setting,
-        seed=args.seed,
-        gamma=args.gamma,
-        iterations=args.iterations,
-        dataset=args.dataset,
-    )
-    if over.get("dataset"):
-        over["dataset"] = (
-            os.path.abspath(over["dataset"]) if os.path.isdir(over["dataset"]) else over["dataset"]
+        over = _merge(
+            parse_sets(args.set),
+            setting=args.setting,
+            seed=args.seed,
+            gamma=args.gamma,
+            iterations=args.iterations,
+            dataset=args.dataset,
         )
-    cfg = make_config(args.preset, **over)
-    _check_dataset(cfg.data.dataset)
-    return run_one(cfg, args.out)
+        if over.get("dataset"):
+            over["dataset"] = (
+                os.path.abspath(over["dataset"])
+                if os.path.isdir(over["dataset"])
+                else over["dataset"]
+            )
+        cfg = make_config(args.preset, **over)
+        _check_dataset(cfg.data.dataset)
+        return _run_one(cfg, args.out, hb)
 
 
 def run_one(cfg: Any, out: str) -> int:
-    """Run (or resume from ``out``'s newest checkpoint) one trial without Ray."""
+    """Run (or resume from ``out``'s newest checkpoint) one trial without Ray, saying where it
+    is at least every heartbeat (``sketchsweep.heartbeat``)."""
+    with Heartbeat() as hb:
+        return _run_one(cfg, out, hb)
+
+
+def _run_one(cfg: Any, out: str, hb: Heartbeat) -> int:
     import torch
 
     from sketchsweep.checks import check_storage
@@ -96,46 +107,71 @@ def run_one(cfg: Any, out: str) -> int:
     check_storage(out)
     check_stored_config(out, cfg)  # before pretraining: a wrong --out costs nothing
     torch.set_num_threads(cfg.threads)
-    sender = pretrained_sender(cfg, progress=True)
-    sink = _PrintingSink(out, name, cfg.optim.iterations)
+    hb.doing(f"loading the dataset and the pretrained sender of {name}", tell=False)
+    sender = pretrained_sender(cfg, progress=True, log=say)
+    sink = _PrintingSink(out, name, cfg.optim.iterations, hb)
+    hb.doing(f"setting up {name}: its agents and test games", tell=False)
     try:
-        summary = run_stored(cfg, out, sink, sender_init=sender, log=lambda m: print(m, flush=True))
+        summary = run_stored(cfg, out, sink, sender_init=sender, log=say)
     except RuntimeError as e:  # TrainingDiverged and friends: the results so far are kept
+        hb.stop()
         print(f"error: {name} failed: {' '.join(str(e).split())}", file=sys.stderr)
         return 1
+    hb.stop()
     keys = [k for k in (summary or {}) if k in ("val_acc", "val_steps") or k.startswith("test_")]
     shown = ", ".join(f"{k} {summary[k]:.3f}" for k in keys)
     print(f"{name}: done{': ' + shown if shown else ''}", flush=True)
     return 0
 
 
-def _PrintingSink(out: str, name: str, total: int) -> Any:
-    """A ParquetSink that prints a progress line at every checkpoint (every flush)."""
+def _PrintingSink(out: str, name: str, total: int, hb: Heartbeat) -> Any:
+    """A ParquetSink that says where its trial is through the heartbeat ``hb``: a line at
+    every checkpoint, and between checkpoints whenever the next iteration would end after
+    the heartbeat's longest silence; meanwhile the heartbeat's own line names the iteration
+    under way or the test games being played."""
     from sketchsweep.fmt import duration
     from sketchsweep.storage import ParquetSink
 
     class PrintingSink(ParquetSink):
-        t0 = time.time()
-        it0: int | None = None
+        first: tuple[float, int] | None = None  # (time, iteration) of this run's first trained
+        ended: float | None = None  # when the latest iteration ended (None: tests since)
+        took = 0.0  # how long the latest iteration took
 
-        def start(self, iteration: int, config: dict) -> None:
-            super().start(iteration, config)
-            self.it0, self.t0 = iteration, time.time()
+        def progress(self, iteration: int, doing: str) -> None:
+            now = time.monotonic()
+            if doing == "testing":
+                if iteration == 0:
+                    hb.say(f"{name}: playing the iteration-0 test games")
+                hb.doing(f"playing the test games of {name} at iteration {iteration}", tell=False)
+                self.ended = None
+                return
+            if self.first is None:
+                self.first = (now, iteration)
+            if self.ended is not None:
+                self.took = now - self.ended
+            self.ended = now
+            if hb.silence() + self.took >= hb.every:
+                hb.say(self.line(iteration))
+            hb.doing(f"training {name}, on iteration {iteration + 1}/{total}", tell=False)
 
         def checkpoint(self, state: bytes, iteration: int, last: dict) -> None:
             super().checkpoint(state, iteration, last)
-            rate = (iteration - (self.it0 or 0)) / max(time.time() - self.t0, 1e-9)
-            vals = " ".join(
-                f"{k} {last[k]:.3f}"
+            hb.say(self.line(iteration, last))
+
+        def line(self, iteration: int, last: dict | None = None) -> str:
+            """``<trial> <iteration>/<total> <train_acc ...> (<it/s>, ETA <time left>)``: the
+            speed over this run's iterations since its first (its iteration-0 tests left out,
+            the later ones in, as they recur)."""
+            vals = "".join(
+                f" {k} {last[k]:.3f}"
                 for k in ("train_acc", "val_acc", "val_steps")
-                if isinstance(last.get(k), (int, float))
+                if isinstance((last or {}).get(k), (int, float))
             )
-            eta = duration((total - iteration) / rate if rate > 0 else None)
-            print(
-                f"{time.strftime('%H:%M:%S')} {name} {iteration}/{total} {vals} "
-                f"({rate:.2f} it/s, ETA {eta})",
-                flush=True,
-            )
+            speed = "speed not measured yet"
+            if self.first is not None and iteration > self.first[1]:
+                rate = (iteration - self.first[1]) / max(time.monotonic() - self.first[0], 1e-9)
+                speed = f"{rate:.2f} it/s, ETA {duration((total - iteration) / rate)}"
+            return f"{name} {iteration}/{total}{vals} ({speed})"
 
     return PrintingSink(out, name)
 

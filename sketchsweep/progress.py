@@ -1,6 +1,7 @@
 """Plain-line progress of a sweep, quiet enough for a log file, and never silent for long.
 
-``Heartbeat``: while a launch is alive it prints a line at least every ``HEARTBEAT_S`` (30 s;
+``Heartbeat`` (sketchsweep.heartbeat, Ray-free as ``trial`` uses it too, and re-exported
+here): while a launch is alive it prints a line at least every ``HEARTBEAT_S`` (30 s;
 ``$SKETCHSWEEP_HEARTBEAT_S`` overrides it): what the launch is doing whenever nothing else
 was said for that long (starting Ray, pretraining a sender, ...). ``Progress`` (a Tune
 callback): a line when a trial starts, finishes or fails, or starts its iteration-0 test
@@ -19,8 +20,6 @@ import math
 import os
 import shlex
 import statistics
-import sys
-import threading
 import time
 from collections import deque
 from collections.abc import Callable
@@ -28,114 +27,17 @@ from typing import Any
 
 from ray import tune
 
+from sketchsweep import heartbeat
 from sketchsweep.fmt import duration, first_line
+from sketchsweep.heartbeat import HEARTBEAT_S, Heartbeat, doing, heartbeat_s, say  # noqa: F401
 from trainables.columns import flat_trial_name
-from trainables.pretrain import LOCK_NEWS_S, lock_news_s
 
-HEARTBEAT_S = LOCK_NEWS_S
-"""The longest a launch stays silent (``$SKETCHSWEEP_HEARTBEAT_S`` overrides it)."""
 WINDOW = 10
 """A trial's speed is measured over its latest this many reports (about a minute of it)."""
 PRIOR_IT_PER_S = 0.5
 """The speed assumed for a setting while no trial of any setting has measured one (about the
 quick preset on one CPU core, docs/benchmarks.md); once some setting has, the median of the
 measured settings' speeds stands in for the others. An ETA that uses either starts with ~."""
-
-_current: Heartbeat | None = None
-
-
-def heartbeat_s() -> float:
-    """The launch's longest silence: the one setting the sender lock's waiters read too."""
-    return lock_news_s()
-
-
-def _stamp(line: str) -> str:
-    return f"{time.strftime('%H:%M:%S')} {line}"
-
-
-def _write(text: str) -> None:
-    """``text`` and a newline to stdout, above any tqdm bar (a sender's pretraining)."""
-    bars = getattr(getattr(sys.modules.get("tqdm"), "tqdm", None), "_instances", None)
-    if bars:
-        sys.modules["tqdm"].tqdm.write(text, file=sys.stdout)
-    else:
-        sys.stdout.write(text + "\n")
-    sys.stdout.flush()
-
-
-def say(line: str, *more: str) -> None:
-    """Print ``line`` timestamped, then ``more`` lines as they are (a table's rows), in one go,
-    through the running heartbeat if there is one (it then stays quiet for a while)."""
-    hb = _current
-    if hb is not None:
-        hb.say(line, *more)
-    else:
-        _write("\n".join([_stamp(line), *more]))
-
-
-def doing(what: str, tell: bool = True) -> None:
-    """The running heartbeat's line from now on (``Heartbeat.doing``); without one, ``what``
-    is said if ``tell``."""
-    if _current is not None:
-        _current.doing(what, tell)
-    elif tell:
-        say(what)
-
-
-class Heartbeat:
-    """While inside ``with``: a thread that prints ``<time> still <doing> (<how long>)`` each
-    time nothing was said for ``every`` seconds (``heartbeat_s()``); ``say`` (this module's
-    too) is how the launch speaks meanwhile."""
-
-    def __init__(self, every: float | None = None) -> None:
-        self.every = heartbeat_s() if every is None else every
-        self.what, self.since = "starting", time.monotonic()
-        self.last = time.monotonic()
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-
-    def say(self, line: str, *more: str) -> None:
-        with self._lock:
-            _write("\n".join([_stamp(line), *more]))
-            self.last = time.monotonic()
-
-    def doing(self, what: str, tell: bool = True) -> None:
-        """What the launch does from now on (the thread's line); said at once if ``tell``."""
-        self.what, self.since = what, time.monotonic()
-        if tell:
-            self.say(what)
-
-    def silence(self) -> float:
-        return time.monotonic() - self.last
-
-    def _run(self) -> None:
-        while not self._stop.wait(min(1.0, self.every / 10)):
-            with self._lock:
-                now = time.monotonic()
-                if now - self.last >= self.every:
-                    _write(_stamp(f"still {self.what} ({duration(now - self.since)})"))
-                    self.last = now
-
-    def __enter__(self) -> Heartbeat:
-        global _current
-        self._previous, _current = _current, self
-        self.last = time.monotonic()
-        self._thread = threading.Thread(target=self._run, name="heartbeat", daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        """No more lines from the thread (again: nothing); ``say`` prints plainly."""
-        global _current
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join()
-            self._thread = None
-            _current = self._previous
-
-    def __exit__(self, *exc: Any) -> None:
-        self.stop()
 
 
 def _fmt(v: Any, spec: str) -> str:
@@ -287,7 +189,7 @@ class Progress(tune.Callback):
         """A table every ``every`` s even when no result comes (a trial starting up, testing),
         and, if tables are to come that often, just before the heartbeat would have to say
         that the trials run."""
-        now, every, hb = self.clock(), self._every(), _current
+        now, every, hb = self.clock(), self._every(), heartbeat.current()
         due = (
             hb is not None
             and every <= hb.every

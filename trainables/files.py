@@ -1,4 +1,5 @@
-"""Files on disk or in object storage: the cache root, and the one way a file is written.
+"""Files on disk or in object storage: the cache root, how often a process waiting on a
+cached file's lock says so, and the one way a file is written.
 
 Every file sketchsweep writes (a Parquet part, a checkpoint, a cached sender, the fixed test
 games, a downloaded backbone, a mirrored dataset) goes through ``atomic_output``: it is written
@@ -21,6 +22,16 @@ def cache_dir() -> Path:
     """Root of sketchsweep's caches: ``$SKETCHSWEEP_CACHE`` or ``~/.cache/sketchsweep``."""
     env = os.environ.get("SKETCHSWEEP_CACHE")
     return Path(env).expanduser() if env else Path.home() / ".cache" / "sketchsweep"
+
+
+LOCK_NEWS_S = 30.0
+"""How often a process waiting for another's pretraining of the same sender (the cached
+sender's file lock) says so; the launcher's and ``trial``'s longest silence too
+(``$SKETCHSWEEP_HEARTBEAT_S`` overrides both)."""
+
+
+def lock_news_s() -> float:
+    return float(os.environ.get("SKETCHSWEEP_HEARTBEAT_S", LOCK_NEWS_S))
 
 
 @contextmanager

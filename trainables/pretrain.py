@@ -27,7 +27,7 @@ import torch.nn.functional as F
 
 from trainables.agents import make_renderer, make_sender
 from trainables.config import AgentConfig, TrialConfig
-from trainables.files import cache_dir, write_atomic
+from trainables.files import cache_dir, lock_news_s, write_atomic
 from trainables.sender import coord_planes, sender_planes
 
 KEY_FIELDS = (
@@ -215,15 +215,6 @@ def _bar(total: int, on: bool):
     from tqdm import tqdm
 
     return tqdm(total=total, desc="pretrain sender", unit="it", mininterval=2.0)
-
-
-LOCK_NEWS_S = 30.0
-"""How often a process waiting for another's pretraining of the same sender says so
-(``$SKETCHSWEEP_HEARTBEAT_S``, the launcher's longest silence, overrides it)."""
-
-
-def lock_news_s() -> float:
-    return float(os.environ.get("SKETCHSWEEP_HEARTBEAT_S", LOCK_NEWS_S))
 
 
 def _holder(pid_file: Path) -> str:

@@ -46,6 +46,53 @@ def timed_lines(proc: subprocess.Popen) -> list[tuple[float, str]]:
     return out
 
 
+def run_timed(
+    argv: list[str], tmp_path: Path, env: dict[str, str], timeout: float
+) -> tuple[int, list[tuple[float, str]]]:
+    """``python -m sketchsweep ARGV`` in a subprocess, the heartbeat at HEARTBEAT s and a
+    cache of its own (the sender is pretrained there): its exit status and its timed lines,
+    the first at the time it started."""
+    env = {
+        **os.environ,
+        "PYTHONPATH": str(ROOT),
+        "PYTHONUNBUFFERED": "1",
+        "SKETCHSWEEP_HEARTBEAT_S": str(HEARTBEAT),
+        "SKETCHSWEEP_CACHE": str(tmp_path / "cache"),
+        **env,
+    }
+    t0 = time.monotonic()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sketchsweep", *argv],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,  # its Ray processes too: killed with it if the test fails
+    )
+    lines: list[tuple[float, str]] = [(t0, "(started)")]
+    reader = threading.Thread(target=lambda: lines.extend(timed_lines(proc)), daemon=True)
+    reader.start()
+    try:
+        rc = proc.wait(timeout=timeout)
+        reader.join(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    return rc, lines
+
+
+def assert_no_gap(lines: list[tuple[float, str]]) -> None:
+    """No two of the timed ``lines`` more than HEARTBEAT + SLACK apart."""
+    times = [t for t, _ in lines]
+    gaps = [b - a for a, b in zip(times, times[1:])]
+    worst = max(range(len(gaps)), key=gaps.__getitem__)
+    print(
+        f"{len(lines)} lines in {times[-1] - times[0]:.0f} s, the longest gap {gaps[worst]:.1f} s"
+    )
+    assert gaps[worst] <= HEARTBEAT + SLACK, (gaps[worst], lines[max(0, worst - 3) : worst + 2])
+
+
 @pytest.mark.slow
 def test_a_real_sweep_says_something_at_least_every_heartbeat(tmp_path, toy_dataset):
     """Two real TINY trials through ``sketchsweep launch`` in a subprocess, the heartbeat at
@@ -63,44 +110,14 @@ def test_a_real_sweep_says_something_at_least_every_heartbeat(tmp_path, toy_data
     path = tmp_path / "grid.yaml"
     path.write_text(yaml.safe_dump(grid))
     short_tmp = tempfile.mkdtemp(prefix="sks-quiet-", dir="/tmp")  # Ray's socket paths
-    env = {
-        **os.environ,
-        "PYTHONPATH": str(ROOT),
-        "PYTHONUNBUFFERED": "1",
-        "TMPDIR": short_tmp,
-        "RAY_USAGE_STATS_ENABLED": "0",
-        "SKETCHSWEEP_HEARTBEAT_S": str(HEARTBEAT),
-        "SKETCHSWEEP_PROGRESS_EVERY": str(HEARTBEAT),
-        "SKETCHSWEEP_CACHE": str(tmp_path / "cache"),  # the sender is pretrained here
-    }
-    t0 = time.monotonic()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "sketchsweep", "launch", str(path)],
-        cwd=ROOT,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        start_new_session=True,  # its Ray processes too: killed with it if the test fails
-    )
-    lines: list[tuple[float, str]] = []
-    reader = threading.Thread(target=lambda: lines.extend(timed_lines(proc)), daemon=True)
-    reader.start()
-    try:
-        rc = proc.wait(timeout=540)
-        reader.join(timeout=60)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+    env = {"TMPDIR": short_tmp, "RAY_USAGE_STATS_ENABLED": "0",
+           "SKETCHSWEEP_PROGRESS_EVERY": str(HEARTBEAT)}  # fmt: skip
+    rc, lines = run_timed(["launch", str(path)], tmp_path, env, timeout=540)
     text = "\n".join(ln for _, ln in lines)
     assert rc == 0, text
     summary = next(i for i, (_, ln) in enumerate(lines) if ln.startswith("summary: "))
     assert lines[summary][1] == "summary: 2/2 trials finished", text
-    times = [t0] + [t for t, _ in lines[: summary + 1]]
-    gaps = [b - a for a, b in zip(times, times[1:])]
-    worst = max(range(len(gaps)), key=gaps.__getitem__)
-    print(f"{len(lines)} lines in {times[-1] - t0:.0f} s, the longest gap {gaps[worst]:.1f} s")
-    assert gaps[worst] <= HEARTBEAT + SLACK, (gaps[worst], lines[max(0, worst - 3) : worst + 2])
+    assert_no_gap(lines[: summary + 1])
     assert "starting a local Ray instance" in text
     assert re.search(r"sender \w+ for 2 trials: from the cache, else pretrained now", text)
     assert "pretrain sender" in text  # its tqdm bar
@@ -108,6 +125,31 @@ def test_a_real_sweep_says_something_at_least_every_heartbeat(tmp_path, toy_data
         assert f"complete_s{s}_g0.85: playing the iteration-0 test games" in text, text
     assert re.search(r"trials: .*running.*; elapsed \S+, ETA ~?\S+$", text, re.M), text
     assert lines[-1][0] - lines[summary][0] < 60  # and then it ends
+
+
+@pytest.mark.slow
+def test_a_trial_says_something_at_least_every_heartbeat(tmp_path, toy_dataset):
+    """``sketchsweep trial`` in a subprocess, a checkpoint only at its end: a line at least
+    every HEARTBEAT s (+ SLACK) from its start to its last, its iteration and speed between
+    checkpoints, and what it waits for meanwhile (the sender's pretraining, the test games)."""
+    over = {**TINY, "iterations": 40, "flush_every": 40, "test_every": 20}
+    sets = [a for k, v in over.items() for a in ("--set", f"{k}={v}")]
+    argv = ["trial", "--setting", "complete", "--seed", "0", "--gamma", "0.85",
+            "--dataset", str(toy_dataset), *sets, "--out", str(tmp_path / "exp")]  # fmt: skip
+    rc, lines = run_timed(argv, tmp_path, {}, timeout=540)
+    text = "\n".join(ln for _, ln in lines)
+    assert rc == 0, text
+    assert lines[-1][1].startswith("complete_s0_g0.85: done"), text
+    assert_no_gap(lines)
+    assert "pretrain sender" in text  # its tqdm bar
+    assert re.search(r"^\S+ complete_s0_g0\.85: playing the iteration-0 test games", text, re.M)
+    between = [
+        int(m[1])
+        for _, ln in lines
+        if (m := re.search(r"complete_s0_g0\.85 (\d+)/40 \([\d.]+ it/s, ETA \S+\)$", ln))
+    ]
+    assert between and min(between) < 40, text  # lines before its one checkpoint, at 40
+    assert re.search(r"complete_s0_g0\.85 40/40 train_acc .*, ETA 0s\)$", text, re.M), text
 
 
 def test_waiting_for_another_process_pretraining_names_the_lock_and_its_pid(

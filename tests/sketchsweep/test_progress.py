@@ -10,6 +10,7 @@ import time
 
 import pytest
 
+from sketchsweep import heartbeat
 from sketchsweep import launch as launch_mod
 from sketchsweep import progress as pg
 from sketchsweep.fmt import duration
@@ -247,7 +248,7 @@ def test_heartbeat_says_what_it_waits_for_when_silent(capsys):
     assert 2 <= len(still) <= 4, lines
     assert lines[0].endswith(" starting a local Ray instance") and lines[-1].endswith("a line")
     assert all(re.match(r"\d\d:\d\d:\d\d ", ln) for ln in lines)
-    assert pg._current is None
+    assert heartbeat.current() is None
 
 
 def test_a_trial_reports_where_it_is_between_checkpoints(tmp_path, monkeypatch):

@@ -1,0 +1,122 @@
+"""Never silent for long: a line at least every ``HEARTBEAT_S`` while a command is alive.
+
+``Heartbeat``: while inside ``with`` (a ``launch``, a ``trial``), a thread prints what the
+command is doing whenever nothing else was said for ``heartbeat_s()`` seconds (30;
+``$SKETCHSWEEP_HEARTBEAT_S`` overrides it): starting Ray, pretraining a sender, a trial's
+test games, ... ``say`` is how the command speaks meanwhile. Ray-free: ``trial`` runs
+without Ray, and this starts before torch is imported.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from typing import Any
+
+from sketchsweep.fmt import duration
+from trainables.files import LOCK_NEWS_S, lock_news_s
+
+HEARTBEAT_S = LOCK_NEWS_S
+"""The longest a command stays silent (``$SKETCHSWEEP_HEARTBEAT_S`` overrides it)."""
+
+_current: Heartbeat | None = None
+
+
+def heartbeat_s() -> float:
+    """A command's longest silence: the one setting the sender lock's waiters read too."""
+    return lock_news_s()
+
+
+def _stamp(line: str) -> str:
+    return f"{time.strftime('%H:%M:%S')} {line}"
+
+
+def _write(text: str) -> None:
+    """``text`` and a newline to stdout, above any tqdm bar (a sender's pretraining)."""
+    bars = getattr(getattr(sys.modules.get("tqdm"), "tqdm", None), "_instances", None)
+    if bars:
+        sys.modules["tqdm"].tqdm.write(text, file=sys.stdout)
+    else:
+        sys.stdout.write(text + "\n")
+    sys.stdout.flush()
+
+
+def say(line: str, *more: str) -> None:
+    """Print ``line`` timestamped, then ``more`` lines as they are (a table's rows), in one go,
+    through the running heartbeat if there is one (it then stays quiet for a while)."""
+    hb = _current
+    if hb is not None:
+        hb.say(line, *more)
+    else:
+        _write("\n".join([_stamp(line), *more]))
+
+
+def doing(what: str, tell: bool = True) -> None:
+    """The running heartbeat's line from now on (``Heartbeat.doing``); without one, ``what``
+    is said if ``tell``."""
+    if _current is not None:
+        _current.doing(what, tell)
+    elif tell:
+        say(what)
+
+
+class Heartbeat:
+    """While inside ``with``: a thread that prints ``<time> still <doing> (<how long>)`` each
+    time nothing was said for ``every`` seconds (``heartbeat_s()``); ``say`` (this module's
+    too) is how the launch speaks meanwhile."""
+
+    def __init__(self, every: float | None = None) -> None:
+        self.every = heartbeat_s() if every is None else every
+        self.what, self.since = "starting", time.monotonic()
+        self.last = time.monotonic()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def say(self, line: str, *more: str) -> None:
+        with self._lock:
+            _write("\n".join([_stamp(line), *more]))
+            self.last = time.monotonic()
+
+    def doing(self, what: str, tell: bool = True) -> None:
+        """What the launch does from now on (the thread's line); said at once if ``tell``."""
+        self.what, self.since = what, time.monotonic()
+        if tell:
+            self.say(what)
+
+    def silence(self) -> float:
+        return time.monotonic() - self.last
+
+    def _run(self) -> None:
+        while not self._stop.wait(min(1.0, self.every / 10)):
+            with self._lock:
+                now = time.monotonic()
+                if now - self.last >= self.every:
+                    _write(_stamp(f"still {self.what} ({duration(now - self.since)})"))
+                    self.last = now
+
+    def __enter__(self) -> Heartbeat:
+        global _current
+        self._previous, _current = _current, self
+        self.last = time.monotonic()
+        self._thread = threading.Thread(target=self._run, name="heartbeat", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """No more lines from the thread (again: nothing); ``say`` prints plainly."""
+        global _current
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+            _current = self._previous
+
+    def __exit__(self, *exc: Any) -> None:
+        self.stop()
+
+
+def current() -> Heartbeat | None:
+    """The heartbeat running now, if any."""
+    return _current
