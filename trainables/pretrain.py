@@ -140,7 +140,8 @@ def reconstruction(
 ) -> dict[str, float]:
     """How well the final canvas covers held-out line drawings.
 
-    ``l2``: mean squared pixel error. ``f1``: stroke pixels (> 0.5) within ``tol`` px of a target
+    ``l2``: mean squared pixel error (least for a blank canvas: it rises as strokes are drawn
+    near, not exactly on, the lines, so it is no measure of the drawing). ``f1``: stroke pixels (> 0.5) within ``tol`` px of a target
     line (precision) and target line pixels within ``tol`` px of a stroke (recall).
     ``recall_by_step``: the recall after each step, how the drawing grows over the T steps.
     """
@@ -311,10 +312,14 @@ def _print_cached_report(path: Path) -> None:
 
 
 def format_report(report: dict) -> str:
+    """The pretraining's report in two lines: f1 (and its precision and recall) before and
+    after. The pixel error ``l2`` stays in the report's JSON only: it is least for a blank
+    canvas, so it rises as the sender learns to draw strokes near, not on, the thin lines."""
     u, p = report["untrained"], report["pretrained"]
     line = (
         "held-out reconstruction (unseen-instance line drawings): "
-        f"untrained f1 {u['f1']:.3f} l2 {u['l2']:.4f} -> pretrained f1 {p['f1']:.3f} l2 {p['l2']:.4f}"
+        f"untrained f1 {u['f1']:.3f} -> pretrained f1 {p['f1']:.3f} "
+        f"(precision {p['precision']:.2f}, recall {p['recall']:.2f})"
     )
     if "recall_by_step" in p:
         line += "\nrecall of the lines after each step: " + " ".join(

@@ -101,3 +101,19 @@ def test_pretrain_threads_must_be_positive():
         make_config("quick", pretrain_threads=0)
     with pytest.raises(ConfigError, match="pretrain_lr: 0.0 is outside its domain: a finite"):
         make_config("quick", pretrain_lr=0)
+
+
+def test_the_printed_report_gives_f1_and_leaves_the_pixel_error_to_the_json():
+    """l2 rises as a sender learns to draw (a blank canvas has the least pixel error), so the
+    line a user reads gives f1, its precision and recall, and no l2."""
+    from trainables.pretrain import format_report
+
+    u = {"l2": 0.0936, "precision": 0.60, "recall": 0.12, "f1": 0.206}
+    p = {"l2": 0.1256, "precision": 0.61, "recall": 0.94, "f1": 0.742,
+         "recall_by_step": [0.5, 0.94]}  # fmt: skip
+    text = format_report({"untrained": u, "pretrained": p})
+    assert text.splitlines() == [
+        "held-out reconstruction (unseen-instance line drawings): untrained f1 0.206 -> "
+        "pretrained f1 0.742 (precision 0.61, recall 0.94)",
+        "recall of the lines after each step: 0.50 0.94",
+    ]
