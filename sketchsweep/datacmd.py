@@ -23,6 +23,8 @@ LABEL_WIDTH = 150
 """Width of the class-name column of the sheet."""
 MAX_PER_ROW = 20
 """Most images of one class shown in the sheet."""
+HEADER = 36
+"""Height of a header row of the sheet: the split over its columns, then image or sketch."""
 
 
 def data_config(dataset: str, sets: list[str] | None = None) -> DataConfig:
@@ -78,27 +80,69 @@ def sheet(dataset: str, out_png: str, sets: list[str] | None = None) -> int:
 
 
 def contact_sheet(ds: Dataset) -> np.ndarray:
-    """uint8 [rows * THUMB, W, 3] RGB: training classes (seen, then unseen instance), then unseen."""
+    """uint8 [H, W, 3] RGB: a header naming the columns, a row per training class (its seen
+    images, then its unseen instances, each beside its sketch), a second header and a row per
+    unseen class. Sketches are drawn black on white, as every canvas is shown."""
+    train = [
+        [("seen", ds.seen, label), ("unseen instance", ds.unseen_instance, label)]
+        for label in range(len(ds.train_classes))
+    ]
+    unseen = [[("unseen class", ds.unseen_class, label)] for label in range(len(ds.unseen_classes))]
     rows = []
-    for label, name in enumerate(ds.train_classes):
-        rows.append(_row(name, [(ds.seen, label), (ds.unseen_instance, label)]))
-    for label, name in enumerate(ds.unseen_classes):
-        rows.append(_row(f"{name} (unseen)", [(ds.unseen_class, label)]))
+    for title, block, names in (
+        ("training class", train, ds.train_classes),
+        ("unseen class", unseen, ds.unseen_classes),
+    ):
+        if block:
+            rows.append(_header(title, _groups(block[0])))
+            rows += [_row(name, parts) for name, parts in zip(names, block)]
     width = max(r.shape[1] for r in rows)
-    return np.concatenate([np.pad(r, ((0, 0), (0, width - r.shape[1]), (0, 0))) for r in rows])
+    return np.concatenate(
+        [np.pad(r, ((0, 0), (0, width - r.shape[1]), (0, 0)), constant_values=255) for r in rows]
+    )
+
+
+def _groups(parts: list) -> list[tuple[str, int]]:
+    """(split, images shown) of one row's parts, at most MAX_PER_ROW images in all."""
+    out, left = [], MAX_PER_ROW
+    for title, split, label in parts:
+        n = min(int((split.labels == label).sum()), left)
+        out.append((title, n))
+        left -= n
+    return out
+
+
+def _text(img: np.ndarray, text: str, x: int, y: int, scale: float = 0.42) -> None:
+    cv2.putText(img, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 1, cv2.LINE_AA)
+
+
+def _header(title: str, groups: list[tuple[str, int]]) -> np.ndarray:
+    """The column labels over a block of rows: ``title`` over the names, each split over its
+    columns, and under it image / sketch over each column."""
+    width = LABEL_WIDTH + 2 * THUMB * sum(n for _, n in groups)
+    img = np.full((HEADER, width, 3), 255, np.uint8)
+    _text(img, title, 3, HEADER - 8)
+    x = LABEL_WIDTH
+    for split, n in groups:
+        if n:
+            _text(img, f"{split} ({n})", x + 3, 14)
+            cv2.line(img, (x, 2), (x, HEADER - 1), (128, 128, 128), 1)
+        for i in range(n):
+            _text(img, "image", x + 2 * i * THUMB + 5, HEADER - 8, 0.35)
+            _text(img, "sketch", x + (2 * i + 1) * THUMB + 3, HEADER - 8, 0.35)
+        x += 2 * THUMB * n
+    return img
 
 
 def _row(title: str, parts: list) -> np.ndarray:
     thumbs = []
-    for split, label in parts:
+    for _, split, label in parts:
         for i in np.flatnonzero(split.labels == label):
-            sketch = np.repeat(split.sketches[i][..., None], 3, axis=2)
+            sketch = np.repeat(255 - split.sketches[i][..., None], 3, axis=2)  # black on white
             thumbs += [_thumb(split.images[i]), _thumb(sketch)]
     thumbs = thumbs[: 2 * MAX_PER_ROW]
     label = np.full((THUMB, LABEL_WIDTH, 3), 255, np.uint8)
-    cv2.putText(
-        label, title[:22], (3, THUMB // 2 + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1
-    )
+    _text(label, title[:22], 3, THUMB // 2 + 4)
     return np.concatenate([label, *thumbs], axis=1)
 
 
@@ -115,7 +159,9 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
     _dataset_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_info_cmd)
-    p = sub.add_parser("sheet", help="contact sheet PNG: every image beside its sketch")
+    p = sub.add_parser(
+        "sheet", help="contact sheet PNG: every image beside its sketch, columns labelled"
+    )
     _dataset_args(p)
     p.add_argument("--out", required=True, help="PNG file to write")
     p.set_defaults(func=_sheet_cmd)

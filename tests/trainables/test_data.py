@@ -299,4 +299,10 @@ def test_datacmd_on_emoji40(tmp_path, capsys):
     out = tmp_path / "sheet.png"
     assert datacmd.sheet("emoji40", str(out)) == 0
     sheet = cv2.imread(str(out))
-    assert sheet.shape == (40 * datacmd.THUMB, datacmd.LABEL_WIDTH + 40 * datacmd.THUMB, 3)
+    rows = 40 * datacmd.THUMB + 2 * datacmd.HEADER  # a header over each block of classes
+    assert sheet.shape == (rows, datacmd.LABEL_WIDTH + 40 * datacmd.THUMB, 3)
+    header = sheet[: datacmd.HEADER, datacmd.LABEL_WIDTH :]
+    assert (header < 128).any()  # labelled
+    sketch = sheet[datacmd.HEADER + 1 : datacmd.HEADER + datacmd.THUMB - 1,
+                   datacmd.LABEL_WIDTH + datacmd.THUMB + 1 : datacmd.LABEL_WIDTH + 2 * datacmd.THUMB - 1]  # fmt: skip
+    assert np.median(sketch) == 255  # black strokes on white, as every canvas is shown
