@@ -216,8 +216,15 @@ def cmd_ceiling(args: argparse.Namespace) -> int:
     return 0
 
 
+DESCRIPTION = (
+    "Reproduce and sweep the visual communication game of 'Emergent Graphical Conventions in "
+    "a Visual Communication Game' (NeurIPS 2022): launch a grid of trials on Ray Tune, run "
+    "one trial, inspect a dataset, and analyse the results."
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="sketchsweep", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="sketchsweep", description=DESCRIPTION)
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     q = sub.add_parser("launch", help="run or resume a grid of trials on Ray Tune")
@@ -270,7 +277,21 @@ def build_parser() -> argparse.ArgumentParser:
     add_analyze(sub)
     add_compare(sub)
     add_bench(sub)
+    describe(p)
     return p
+
+
+def describe(parser: argparse.ArgumentParser) -> None:
+    """Every command's ``--help`` opens with a whole description: its one-line help, as a
+    sentence, where it has no description of its own (its commands' too)."""
+    for action in parser._actions:
+        if not isinstance(action, argparse._SubParsersAction):
+            continue
+        helps = {a.dest: a.help for a in action._choices_actions}
+        for name, sub in action.choices.items():
+            if not sub.description and helps.get(name):
+                sub.description = helps[name][0].upper() + helps[name][1:] + "."
+            describe(sub)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import io
 import os
 import re
@@ -32,6 +33,28 @@ def test_help_lists_every_command_and_is_fast():
         assert f"    {cmd}" in out.stdout
     imported = out.stderr
     assert " ray" not in imported and " torch" not in imported  # heavy imports stay lazy
+
+
+def test_every_help_has_its_whole_description():
+    """The description under each ``--help``'s usage is whole: sentences that end, not the
+    first line of a docstring cut mid-sentence."""
+    from sketchsweep.cli import build_parser
+
+    def parsers(p, name="sketchsweep"):
+        yield name, p
+        for action in p._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub_name, sub in action.choices.items():
+                    yield from parsers(sub, f"{name} {sub_name}")
+
+    seen = dict(parsers(build_parser()))
+    assert {"sketchsweep launch", "sketchsweep trial", "sketchsweep data sheet"} <= set(seen)
+    for name, p in seen.items():
+        text = " ".join((p.description or "").split())
+        assert text and text[-1] in ".)", (name, text)
+        assert " ".join(p.format_help().split()).count(text[-40:]) == 1, name  # shown whole
+    top = " ".join(seen["sketchsweep"].format_help().split())
+    assert "and analyse the results." in top
 
 
 def test_parse_sets():
