@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from analysis.aggregate import label
+from analysis.aggregate import SPLIT_TITLES, label
 from analysis.load import Results
 
 MAX_POINTS = 12
@@ -124,7 +124,8 @@ def _game(r: Any, img: _Images, static: dict) -> dict[str, Any]:
 
 def viewer_data(results: Results) -> dict[str, Any]:
     """The viewer's JSON: ``images`` (base64 PNGs) and, per trial, its evaluation points and
-    per split and point the recorded games (indices into ``images``)."""
+    per split and point the recorded games (indices into ``images``); ``split_titles``: the
+    splits in words, as the report names them."""
     img = _Images()
     trials: dict[str, Any] = {}
     every = results.games()
@@ -143,7 +144,12 @@ def viewer_data(results: Results) -> dict[str, Any]:
             )
         name = f"{label(keys['setting'], keys['gamma'])}, seed {keys['seed']}"
         trials[trial] = {"label": name, "points": points, "splits": by}
-    return {"images": img.uris(), "trials": trials, "max_points": MAX_POINTS}
+    return {
+        "images": img.uris(),
+        "trials": trials,
+        "max_points": MAX_POINTS,
+        "split_titles": SPLIT_TITLES,
+    }
 
 
 def _asset(name: str) -> str:

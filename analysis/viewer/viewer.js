@@ -8,6 +8,8 @@
   const status = document.getElementById("status");
   const names = Object.keys(data.trials);
   const SPLITS = ["seen", "unseen_instance", "unseen_class"];
+  const TITLES = data.split_titles || {};
+  const word = (s) => TITLES[s] || s.replace(/_/g, " ");  // "unseen class", not unseen_class
   const state = { trial: names[0], compare: "", split: "seen", point: -1, only: "" };
 
   function el(tag, attrs, kids) {
@@ -18,9 +20,12 @@
     for (const kid of kids || []) e.appendChild(kid);
     return e;
   }
-  const png = (i) => (i === null || i === undefined
+  const png = (i, cls) => (i === null || i === undefined
     ? el("span", { class: "noimg", text: "?" })  // not recorded (no iteration 0 row)
-    : el("img", { src: "data:image/png;base64," + data.images[i] }));
+    : el("img", cls ? { src: "data:image/png;base64," + data.images[i], class: cls }
+      : { src: "data:image/png;base64," + data.images[i] }));
+  // Canvases and sketches are stored white strokes on black (docs/layout.md); the CSS class
+  // "drawing" shows them as the paper does, black on white, like the evolution grids.
 
   function readHash() {
     const p = new URLSearchParams(location.hash.slice(1));
@@ -69,7 +74,7 @@
       })]),
       el("label", { text: "compare with " }, [select("compare", [["", "none"], ...opts],
         state.compare, (v) => { state.compare = v === state.trial ? "" : v; })]),
-      el("label", { text: "split " }, [select("split", SPLITS.map((s) => [s, s]), state.split,
+      el("label", { text: "split " }, [select("split", SPLITS.map((s) => [s, word(s)]), state.split,
         (v) => { state.split = v; })]),
       el("label", { text: "evaluation point " }, [slider]), shown,
     ]);
@@ -97,7 +102,7 @@
       el("div", { class: "bar", style: "height:" + (100 * probs[m]).toFixed(1) + "%" })]);
     opts.push(el("div", { class: wcls, title: "p(wait) = " + probs[m].toFixed(3) },
       [el("div", { class: "wait-label", text: "wait" }), wbox]));
-    const canvas = png(g.canvases[k]); canvas.className = "canvas";
+    const canvas = png(g.canvases[k], "canvas drawing");
     return el("div", { class: "step" + (final ? " final" : "") }, [
       canvas, el("div", { text: "step " + (k + 1) }), el("div", { class: "ctx" }, opts)]);
   }
@@ -106,7 +111,7 @@
     const verdict = g.choice === g.context_classes.length ? "waited to the end: failed"
       : "chose " + g.context_classes[g.choice] + " at step " + g.step +
         (g.correct ? ": right" : ": wrong");
-    const head = el("div", { class: "game-head" }, [png(g.image), png(g.sketch),
+    const head = el("div", { class: "game-head" }, [png(g.image), png(g.sketch, "drawing"),
       el("span", { text: g.cls + " (game " + g.game + "): " }),
       el("span", { class: g.correct ? "right" : "wrong", text: verdict })]);
     return el("div", { class: "game", "data-game": g.game }, [
@@ -119,8 +124,8 @@
     const right = games.filter((g) => g.correct).length;
     return el("div", { class: "panel", "data-trial": name, "data-iteration": it }, [
       el("h3", { text: t.label + ", iteration " + it }),
-      el("p", { class: "note", text: games.length + " games of " + state.split + ", " + right +
-        " right" }), ...games.map(game)]);
+      el("p", { class: "note", text: games.length + " games of " + word(state.split) + ", " +
+        right + " right" }), ...games.map(game)]);
   }
 
   function renderPanels() {

@@ -93,7 +93,7 @@ def status(dom: str) -> dict[str, str]:
 def canvases(dom: str) -> list[str]:
     """The canvases of the first panel (the chosen trial), in order."""
     first = dom.split('<div class="panel"')[1]
-    return re.findall(r'<img src="(data:image/png;base64,[^"]+)" class="canvas"', first)
+    return re.findall(r'<img src="(data:image/png;base64,[^"]+)" class="canvas drawing"', first)
 
 
 def test_viewer_in_headless_chromium(report, tmp_path):
@@ -116,6 +116,11 @@ def test_viewer_in_headless_chromium(report, tmp_path):
 
     dom2 = browse(f"{url}#trial=max-step_s0_g0.85&split=unseen_class", tmp_path, "--dump-dom")
     assert status(dom2)["games"] == str(GAMES_PER_SPLIT["unseen_class"])
+    # splits in words; canvases and sketches shown black on white (stored white on black)
+    assert ">unseen class</option>" in dom2 and ">unseen_class<" not in dom2
+    assert f"{GAMES_PER_SPLIT['unseen_class']} games of unseen class, " in dom2
+    assert "img.drawing { filter: invert(1); }" in dom2
+    assert dom2.count('class="drawing"') == dom2.count('<div class="game"') > 0  # sketches
 
     shot = tmp_path / "viewer.png"
     both = f"only=games&{view}&compare=max-step_s0_g0.85&point=1"
