@@ -18,6 +18,7 @@ from typing import Any
 
 import pandas as pd
 
+from analysis.aggregate import split_title
 from analysis.load import NoData, load
 from trainables.columns import SPLITS
 from trainables.errors import UserError
@@ -68,7 +69,7 @@ def summary(metrics: pd.DataFrame, evals: pd.DataFrame) -> pd.DataFrame:
 
 def to_markdown(table: pd.DataFrame) -> str:
     """The summary as a markdown table, accuracies in percent, steps in brackets."""
-    head = ["run", "iteration", *(f"{s} (tested at)" for s in SPLITS), "best val (at)",
+    head = ["run", "iteration", *(f"{split_title(s)} (tested at)" for s in SPLITS), "best val (at)",
             f"last {LAST} val", "pi_R(wait) step 1"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in table.itertuples():

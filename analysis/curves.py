@@ -54,14 +54,20 @@ def seed_count(agg: pd.DataFrame) -> str:
     return f"{lo}–{hi} seeds"
 
 
-def _band(ax, agg: pd.DataFrame, name: str) -> None:
+def _top(value: str) -> float | None:
+    """The largest value ``value`` can take: 1 for an accuracy or a probability, else none."""
+    return 1.0 if "acc" in value or "wait" in value else None
+
+
+def _band(ax, agg: pd.DataFrame, name: str, top: float | None = None) -> None:
     """A mean line with a ±1 SD band where it averages more than one seed (none at all for a
-    line of one seed)."""
+    line of one seed), the band cut at 0 and at ``top``: no accuracy below 0 or above 1."""
     x, m, sd = agg["iteration"], agg["mean"], agg["sd"].fillna(0.0)
     (line,) = ax.plot(x, m, label=name, lw=1.5)
     many = ((agg["n_seeds"] > 1) & agg["sd"].notna()).to_numpy()
     if many.any():
-        ax.fill_between(x, m - sd, m + sd, where=many, color=line.get_color(), alpha=0.2, lw=0)
+        lo, hi = (m - sd).clip(lower=0.0), (m + sd).clip(upper=top)
+        ax.fill_between(x, lo, hi, where=many, color=line.get_color(), alpha=0.2, lw=0)
 
 
 def _lines(groups: list[tuple[str, pd.DataFrame]]) -> tuple[list[tuple[str, pd.DataFrame]], str]:
@@ -103,7 +109,7 @@ def curves_figure(
     groups, said = _lines(groups)
     fig, ax = plt.subplots(figsize=(6, 4))
     for name, d in groups:
-        _band(ax, d, name)
+        _band(ax, d, name, _top(value))
     ax.set(
         xlabel="iteration",
         ylabel=ylabel or YLABELS.get(value, value),
@@ -156,7 +162,7 @@ def kstep_figure(
     groups, said = _lines(groups)
     fig, ax = plt.subplots(figsize=(6, 4))
     for name, agg in groups:
-        _band(ax, agg, name)
+        _band(ax, agg, name, top=1.0)
     ax.set(xlabel="iteration", ylabel="prediction accuracy")
     ax.set_title(
         f"k-step prediction accuracy, {label(setting, gamma)} ({said})\n{KSTEP_PROBES[probe]}",

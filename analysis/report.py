@@ -97,7 +97,8 @@ def header(results: Results, trials: pd.DataFrame, left_out: list[str]) -> list[
         f"- experiment: `{results.path}`",
         f"- {count(len(last), 'trial')} with metrics: {len(keys)} (setting, gamma) "
         f"({', '.join(label(s, g) for s, g in keys)}), "
-        f"seeds {', '.join(str(s) for s in sorted(m['seed'].unique()))}",
+        f"{'seed' if m['seed'].nunique() == 1 else 'seeds'} "
+        f"{', '.join(str(s) for s in sorted(m['seed'].unique()))}",
         f"- iterations reached per trial: {int(last.min())}–{int(last.max())}"
         + (f" (configured: {', '.join(map(str, planned))})" if planned else ""),
         f"- evaluation points: {results.evals['iteration'].nunique()}, "
@@ -236,6 +237,8 @@ def write_report(
         trials = status.trial_status(results)
     left_out = status.untrained(results) if at is None else []
     where = f" at iteration {at}" if at is not None else " after iteration 0" if left_out else ""
+    if (trials["status"] != status.FINISHED).any() or trials.empty:
+        where += " yet"  # else it is no matter of waiting
     evals = results.evals[~results.evals["trial"].isin(left_out)]
     table = tables.table1(evals, at=at)
     with log.step("table1"):
@@ -244,7 +247,7 @@ def write_report(
         (out / "table1.md").write_text(md)
         log.made["table1.md"] = out / "table1.md"
         if table.empty:
-            log.notes.append(f"table1: no evaluations{where} yet")
+            log.notes.append(f"table1: no evaluations{where}")
     comp = pd.DataFrame(columns=stats.COMPARISON_COLUMNS)
     with log.step("comparisons"):
         comp = stats.compare_settings(evals, split=None, at=at)
@@ -257,7 +260,7 @@ def write_report(
         sketches = conventions.sketch_features(results, at=at, features_fn=features_fn)
         sketches = [s for s in sketches if at is not None or s.iteration > 0]
         if not sketches:
-            log.notes.append(f"conventions: no sketches{where} yet")
+            log.notes.append(f"conventions: no sketches{where}")
         images = conventions.reference_images(results, sketches, features_fn, images_fn)
         per_trial = conventions.convention_per_trial(
             results, at, features_fn, vectors_fn, images_fn, sketches=sketches, images=images

@@ -192,7 +192,7 @@ def to_markdown(comp: pd.DataFrame, min_n: int = MIN_SEEDS) -> str:
     method in a note under it."""
     lines = [f"_{COMPARISON_HEAD}_", ""]
     if comp.empty:
-        lines.append("_(nothing to compare: no two settings with evaluations yet)_")
+        lines.append("_(nothing to compare: fewer than two settings (or gammas) with evaluations)_")
         return "\n".join(lines) + "\n"
     splits = list(dict.fromkeys(comp["split"]))
     head = ["setting A", "setting B", *(f"{split_title(s)}: A − B, p" for s in splits)]

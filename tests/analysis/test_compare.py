@@ -46,6 +46,7 @@ def test_the_command_writes_the_table_and_figures(folders, tmp_path, capsys):
     assert text in capsys.readouterr().out
     seen = 100 * eval_acc("complete", 1, 40, "seen")
     assert f"| probe_a | 40 | {seen:.2f} (2.00) @40 |" in text
+    assert "| seen (tested at) | unseen instance (tested at) | unseen class (tested at) |" in text
     for value in ("val_acc", "val_steps", "val_wait_first"):
         assert (tmp_path / "cmp" / f"probes_{value}.png").stat().st_size > 1000
 

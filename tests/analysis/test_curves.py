@@ -112,3 +112,19 @@ def test_kstep_names_its_probe(experiment, tmp_path):
             "complete",
             probe="val_ref_acc",
         )
+
+
+def test_an_accuracy_band_stays_within_0_and_1(experiment):
+    """Mean ± SD of 0.0 and 0.9 (sample SD 0.64) reaches -0.19 and 1.09: the band is cut at 0
+    and 1, as no accuracy lies beyond them; the steps' band (0 and 9) only at 0."""
+    m = load(experiment).metrics
+    m = m[m["setting"] == "complete"]
+    two = m[m["seed"] < 2].assign(val_acc=lambda d: np.where(d["seed"] == 0, 0.0, 0.9))
+    for value, top in (("val_acc", 1.0), ("val_steps", None)):
+        d = two.assign(val_steps=two["val_acc"] * 10) if value == "val_steps" else two
+        fig = curves.curves_figure(d, value=value)
+        ys = np.concatenate(
+            [p.vertices[:, 1] for c in fig.axes[0].collections for p in c.get_paths()]
+        )
+        assert ys.min() == pytest.approx(0.0) and ys.max() == pytest.approx(top or 4.5 + 4.5 * 2**0.5), value
+        plt.close(fig)

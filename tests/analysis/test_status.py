@@ -124,11 +124,13 @@ def test_at_0_asked_for_keeps_the_untrained_trials(tmp_path):
     assert t1["iteration_max"].tolist() == [0, 0, 0] and (t1["n_seeds"] == 1).all()
 
 
-def test_a_finished_sweep_has_no_trials_section(tmp_path):
-    exp = make_experiment(tmp_path / "e", keys=(("complete", 0.85),), seeds=(0, 1),
-                          iterations=20)  # fmt: skip
+def test_a_finished_sweep_has_no_trials_section_and_waits_for_nothing(tmp_path):
+    exp = make_experiment(tmp_path / "e", keys=(("complete", 0.85),), seeds=(0,),
+                          iterations=20, sketches=False)  # fmt: skip
     out = tmp_path / "out"
     assert cli.main([str(exp), "--out", str(out)], features_fn=pixel_features) == 0
     md = (out / "report.md").read_text()
     assert "- all trials reached their configured iterations" in md
     assert "## Trials" not in md
+    assert "- 1 trial with metrics: 1 (setting, gamma) (complete), seed 0\n" in md
+    assert "- conventions: no sketches\n" in md  # finished: not "yet"
