@@ -15,7 +15,7 @@ import pyarrow.fs as pafs
 from sketchsweep.grid import BUNDLED_DATASETS, Grid, GridError, diff
 from sketchsweep.storage import join, resolve
 from trainables.errors import UserError
-from trainables.layouts import folder_problem
+from trainables.layouts import dataset_problem
 from trainables.mirror import is_uri
 
 _CODE = re.compile(r"AWS Error ([A-Z_]+)")
@@ -51,7 +51,9 @@ def storage_error(uri: str, e: BaseException, write: bool, what: str = "storage"
                 "they may write (s3:PutObject and s3:DeleteObject), or other credentials"
             )
         return f"{what} {uri}: the credentials were refused ({code}): {_CREDENTIALS}"
-    return f"{what} {uri} is not {'writable' if write else 'readable'}: {msg}"
+    if write:
+        return f"{what} {uri} is not writable: {msg}: use a folder this user may write to"
+    return f"{what} {uri} is not readable: {msg}: check the path and its permissions"
 
 
 def _bucket_missing(uri: str) -> str:
@@ -123,11 +125,9 @@ def check_dataset(grid: Grid) -> None:
     if is_uri(path):
         check_dataset_uri(path)
         return
-    problem = folder_problem(path)
+    problem = dataset_problem(path)
     if problem:
-        raise GridError(
-            f"{grid.path}: dataset {grid.dataset!r} ({path}) {problem} (or emoji40, the bundled one)"
-        )
+        raise GridError(f"{grid.path}: {problem}")
 
 
 def check_data(trials: list) -> None:

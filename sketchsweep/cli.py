@@ -50,11 +50,11 @@ def _check_dataset(dataset: str) -> None:
     if is_uri(dataset):
         check_dataset_uri(dataset)
         return
-    from trainables.layouts import folder_problem
+    from trainables.layouts import dataset_problem
 
-    problem = None if dataset in BUNDLED_DATASETS else folder_problem(dataset)
+    problem = None if dataset in BUNDLED_DATASETS else dataset_problem(dataset)
     if problem:
-        raise UserError(f"dataset {dataset!r} {problem} (or emoji40, the bundled one)")
+        raise UserError(problem)
 
 
 def cmd_launch(args: argparse.Namespace) -> int:

@@ -31,6 +31,13 @@ def folder_problem(path: str | Path) -> str | None:
         return "is a file, not a folder: set dataset to the folder that holds the images"
     return "does not exist: set dataset to an existing folder"
 
+
+def dataset_problem(path: str | Path) -> str | None:
+    """The one line every command refuses a dataset folder ``path`` with (``folder_problem``
+    and the fix), or None where it is a folder."""
+    problem = folder_problem(path)
+    return f"dataset {path} {problem} (or emoji40, the bundled one)" if problem else None
+
 def emoji40_root() -> Path:
     return Path(__file__).parent / "datasets" / "emoji40"
 
@@ -45,9 +52,9 @@ def plan_of(cfg: DataConfig) -> Plan:
             )
         return manifest_plan(root, cfg)
     root = _mirrored(cfg.dataset) if is_uri(cfg.dataset) else Path(cfg.dataset).expanduser()
-    problem = folder_problem(root)
+    problem = dataset_problem(root)
     if problem:
-        raise DataError(f"dataset path {root} {problem}")
+        raise DataError(problem)
     if is_manifest(root / "manifest.csv"):
         return manifest_plan(root, cfg)
     return tree_plan(_scan(root), cfg)

@@ -74,7 +74,7 @@ def test_parse_sets():
         (["--set", "seed=3"], "--set seed=... and --seed both given"),
         (["--gamma", "1.5"], "gamma: 1.5 is outside its domain: a number in (0, 1]"),
         (["--iterations", "0"], "iterations: 0 is outside its domain: an integer >= 1"),
-        (["--dataset", "/no/such/folder"], "dataset '/no/such/folder' does not exist"),
+        (["--dataset", "/no/such/folder"], "dataset /no/such/folder does not exist"),
         (["--dataset", "nosuch://b/ds"], "dataset nosuch://b/ds is not readable: Unrecognized"),
         (["--dataset", "FILE"], "is a file, not a folder: set dataset to the folder"),
         (["--seed", "-3"], "seed: -3 is outside its domain: an integer >= 0"),
@@ -93,6 +93,37 @@ def test_trial_argument_errors(tmp_path, capsys, argv, message):
     err = capsys.readouterr().err
     assert err.startswith("error: ") and err.count("\n") == 1 and message in err, err
     assert not (tmp_path / "out").exists()
+
+
+def test_every_command_refuses_a_dataset_file_with_the_same_line(tmp_path, capsys):
+    """trial, pretrain-sender, ceiling, data info, data sheet and launch (its dry run too)
+    say the same line of a dataset path that is a file, and exit 2 (a grid's error names the
+    grid first, as every grid error does)."""
+    import yaml
+
+    bad = tmp_path / "images.zip"
+    bad.write_bytes(b"")
+    grid = tmp_path / "grid.yaml"
+    grid.write_text(yaml.safe_dump({"name": "g", "storage": str(tmp_path / "r"),
+                                    "settings": ["complete"], "seeds": [0],
+                                    "dataset": str(bad)}))  # fmt: skip
+    data = ["--dataset", str(bad)]
+    commands = [
+        ["trial", "--setting", "complete", "--seed", "0", "--gamma", "0.85", *data,
+         "--out", str(tmp_path / "out")],
+        ["pretrain-sender", *data], ["ceiling", *data], ["data", "info", *data],
+        ["data", "sheet", *data, "--out", str(tmp_path / "s.png")],
+        ["launch", str(grid)], ["launch", str(grid), "--dry-run"],
+    ]  # fmt: skip
+    line = (
+        f"dataset {bad} is a file, not a folder: set dataset to the folder that holds the "
+        "images (or emoji40, the bundled one)"
+    )
+    for argv in commands:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        said = err.removeprefix("error: ").removeprefix(f"{grid}: ")
+        assert said == line + "\n", (argv, err)
 
 
 def test_data_info_of_an_empty_dataset_uri_and_a_wrong_field_is_one_line(tmp_path, capsys):

@@ -99,7 +99,7 @@ def test_dry_run_lists_trials_and_writes_nothing(write_grid, tmp_path, capsys):
 def test_dry_run_refuses_what_a_launch_refuses(write_grid, tmp_path, capsys):
     """A missing dataset, unwritable storage: exit 2 without Ray."""
     cases = [
-        (dict(dataset=str(tmp_path / "nodata")), f"dataset '{tmp_path}/nodata' ({tmp_path}/nodata) does not exist"),
+        (dict(dataset=str(tmp_path / "nodata")), f"dataset {tmp_path}/nodata does not exist"),
         (dict(storage=str(tmp_path / "file" / "r")), f"storage {tmp_path}/file/r is not writable"),
     ]
     (tmp_path / "file").write_text("")

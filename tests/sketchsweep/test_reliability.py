@@ -325,7 +325,7 @@ def test_trial_command_refuses_unwritable_out_and_unfillable_batch(tmp_path, cap
     assert main([*base, "--out", str(tmp_path / "file" / "out")]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"error: storage {tmp_path}/file/out is not writable: "), err
-    assert err.count("\n") == 1
+    assert err.endswith(": use a folder this user may write to\n") and err.count("\n") == 1
     sets = ["--set", "train_classes=3", "--set", "seen_per_class=2", "--set", "batch_size=8"]
     assert main([*base, *sets, "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
