@@ -58,7 +58,9 @@ def _check_dataset(dataset: str) -> None:
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
-    from sketchsweep.launch import launch
+    with Heartbeat() as hb:  # importing Ray Tune alone can take longer than the heartbeat
+        hb.doing("loading Ray Tune", tell=False)
+        from sketchsweep.launch import launch
 
     return launch(args.grid, address=args.address, storage=args.storage, dry_run=args.dry_run)
 
@@ -126,9 +128,9 @@ def _run_one(cfg: Any, out: str, hb: Heartbeat) -> int:
 
 def _PrintingSink(out: str, name: str, total: int, hb: Heartbeat) -> Any:
     """A ParquetSink that says where its trial is through the heartbeat ``hb``: a line at
-    every checkpoint, and between checkpoints whenever the next iteration would end after
-    the heartbeat's longest silence; meanwhile the heartbeat's own line names the iteration
-    under way or the test games being played."""
+    every checkpoint, and between checkpoints at the last iteration's end that comes before
+    the heartbeat's longest silence (the next two could end after it); meanwhile the
+    heartbeat's own line names the iteration under way or the test games being played."""
     from sketchsweep.fmt import duration
     from sketchsweep.storage import ParquetSink
 
@@ -150,7 +152,7 @@ def _PrintingSink(out: str, name: str, total: int, hb: Heartbeat) -> Any:
             if self.ended is not None:
                 self.took = now - self.ended
             self.ended = now
-            if hb.silence() + self.took >= hb.every:
+            if hb.silence() + 2 * self.took >= hb.every:  # before the heartbeat would speak
                 hb.say(self.line(iteration))
             hb.doing(f"training {name}, on iteration {iteration + 1}/{total}", tell=False)
 
