@@ -94,7 +94,8 @@ def grid_plan(exp_dir: str) -> tuple[list[str], int | None]:
     path = join(root, "grid.json")
     try:
         grid = json.loads(read_bytes(fs, path))
-        product = itertools.product(grid["settings"], grid["seeds"], grid["gammas"])
+        axes = [grid.get(k) or [] for k in ("settings", "seeds", "gammas")]
+        product = itertools.product(*axes)  # a grid of other axes names none: Tune's state does
         names = [trial_name(s, seed, g) for s, seed, g in product]
         return names, grid.get("overrides", {}).get("iterations")
     except FileNotFoundError:
