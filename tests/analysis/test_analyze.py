@@ -67,7 +67,7 @@ def test_both_convention_measures_in_the_report(experiment, tmp_path):
     assert "needs more than 7 canvases a class" in md
 
 
-def test_partial_sweep_is_a_snapshot_with_notes(tmp_path):
+def test_partial_sweep_says_where_its_trials_stand_with_notes(tmp_path):
     exp = make_experiment(
         tmp_path / "e",
         seeds=(0, 1),
@@ -81,7 +81,11 @@ def test_partial_sweep_is_a_snapshot_with_notes(tmp_path):
     assert cli.main([str(exp)], **HOOKS) == 0
     out = exp / "analysis"
     md = (out / "report.md").read_text()
-    assert "**snapshot**" in md and "no evaluations yet" in md and "no sketches yet" in md
+    assert (
+        "- trials: 2 not finished" in md
+        and "| complete_s1_g0.85 | not finished | 12 of 100 |" in md
+    )
+    assert "no evaluations yet" in md and "no sketches yet" in md
     assert (out / "curves.png").exists() and (out / "table1.md").exists()
     assert not (out / "symbolicity.png").exists()
 

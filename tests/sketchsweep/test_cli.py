@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import io
 import os
 import re
@@ -34,6 +35,28 @@ def test_help_lists_every_command_and_is_fast():
     assert " ray" not in imported and " torch" not in imported  # heavy imports stay lazy
 
 
+def test_every_help_has_its_whole_description():
+    """The description under each ``--help``'s usage is whole: sentences that end, not the
+    first line of a docstring cut mid-sentence."""
+    from sketchsweep.cli import build_parser
+
+    def parsers(p, name="sketchsweep"):
+        yield name, p
+        for action in p._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub_name, sub in action.choices.items():
+                    yield from parsers(sub, f"{name} {sub_name}")
+
+    seen = dict(parsers(build_parser()))
+    assert {"sketchsweep launch", "sketchsweep trial", "sketchsweep data sheet"} <= set(seen)
+    for name, p in seen.items():
+        text = " ".join((p.description or "").split())
+        assert text and text[-1] in ".)", (name, text)
+        assert " ".join(p.format_help().split()).count(text[-40:]) == 1, name  # shown whole
+    top = " ".join(seen["sketchsweep"].format_help().split())
+    assert "and analyse the results." in top
+
+
 def test_parse_sets():
     assert parse_sets(["a=1", "b = x=y"]) == {"a": "1", "b": "x=y"}
     with pytest.raises(UserError, match="use key=value"):
@@ -51,7 +74,7 @@ def test_parse_sets():
         (["--set", "seed=3"], "--set seed=... and --seed both given"),
         (["--gamma", "1.5"], "gamma: 1.5 is outside its domain: a number in (0, 1]"),
         (["--iterations", "0"], "iterations: 0 is outside its domain: an integer >= 1"),
-        (["--dataset", "/no/such/folder"], "dataset '/no/such/folder' does not exist"),
+        (["--dataset", "/no/such/folder"], "dataset /no/such/folder does not exist"),
         (["--dataset", "nosuch://b/ds"], "dataset nosuch://b/ds is not readable: Unrecognized"),
         (["--dataset", "FILE"], "is a file, not a folder: set dataset to the folder"),
         (["--seed", "-3"], "seed: -3 is outside its domain: an integer >= 0"),
@@ -70,6 +93,37 @@ def test_trial_argument_errors(tmp_path, capsys, argv, message):
     err = capsys.readouterr().err
     assert err.startswith("error: ") and err.count("\n") == 1 and message in err, err
     assert not (tmp_path / "out").exists()
+
+
+def test_every_command_refuses_a_dataset_file_with_the_same_line(tmp_path, capsys):
+    """trial, pretrain-sender, ceiling, data info, data sheet and launch (its dry run too)
+    say the same line of a dataset path that is a file, and exit 2 (a grid's error names the
+    grid first, as every grid error does)."""
+    import yaml
+
+    bad = tmp_path / "images.zip"
+    bad.write_bytes(b"")
+    grid = tmp_path / "grid.yaml"
+    grid.write_text(yaml.safe_dump({"name": "g", "storage": str(tmp_path / "r"),
+                                    "settings": ["complete"], "seeds": [0],
+                                    "dataset": str(bad)}))  # fmt: skip
+    data = ["--dataset", str(bad)]
+    commands = [
+        ["trial", "--setting", "complete", "--seed", "0", "--gamma", "0.85", *data,
+         "--out", str(tmp_path / "out")],
+        ["pretrain-sender", *data], ["ceiling", *data], ["data", "info", *data],
+        ["data", "sheet", *data, "--out", str(tmp_path / "s.png")],
+        ["launch", str(grid)], ["launch", str(grid), "--dry-run"],
+    ]  # fmt: skip
+    line = (
+        f"dataset {bad} is a file, not a folder: set dataset to the folder that holds the "
+        "images (or emoji40, the bundled one)"
+    )
+    for argv in commands:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        said = err.removeprefix("error: ").removeprefix(f"{grid}: ")
+        assert said == line + "\n", (argv, err)
 
 
 def test_data_info_of_an_empty_dataset_uri_and_a_wrong_field_is_one_line(tmp_path, capsys):
