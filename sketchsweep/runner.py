@@ -26,12 +26,24 @@ def check_stored_config(exp_dir: str, cfg: Any) -> None:
             old = json.loads(f.read())
     except FileNotFoundError:
         return
+    old = _as_now(old)
     if old != cfg.to_flat():
         changes = "; ".join(diff(old, cfg.to_flat()))
         raise UserError(
             f"{exp_dir} holds trial {name} with another config ({changes}): "
             "use another --out or the same options"
         )
+
+
+def _as_now(flat: dict[str, Any]) -> dict[str, Any]:
+    """A stored flat config as this code reads it: a field added since it was written takes
+    its default, as that trial ran with, and an old name its new one (config.from_flat)."""
+    from trainables.config import from_flat
+
+    try:
+        return from_flat(flat).to_flat()
+    except UserError:  # not a config this code can read: compared as written
+        return flat
 
 
 def resume_state(exp_dir: str, name: str) -> bytes | None:

@@ -15,6 +15,7 @@ import json
 import math
 import os
 import warnings
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -24,6 +25,7 @@ import pyarrow.fs as pafs
 import pyarrow.parquet as pq
 
 from trainables import columns
+from trainables.config import is_eval_point
 from trainables.files import write_atomic
 from trainables.mirror import is_uri
 
@@ -121,6 +123,7 @@ class ParquetSink:
         self.fs, self.root = resolve(exp_dir)
         self.keys: dict[str, Any] = {"trial": trial}
         self._warned: set[str] = set()
+        self._kept: Callable[[int], bool] = lambda iteration: False  # checkpoints never pruned
 
     def _path(self, *parts: str) -> str:
         return join(self.root, *parts)
@@ -134,6 +137,9 @@ class ParquetSink:
             "seed": config.get("seed"),
             "gamma": config.get("gamma"),
         }
+        if config.get("keep_eval_checkpoints"):
+            every, last = int(config["test_every"]), int(config["iterations"])
+            self._kept = lambda it: is_eval_point(it, every, last)
         self._truncate_metrics(iteration)
         for folder in ("evals", "games"):
             for name in _list(self.fs, self._path(folder)):
@@ -220,7 +226,8 @@ class ParquetSink:
         write_atomic(path, _parquet_bytes(table), fs=self.fs)
 
     def checkpoint(self, state: bytes, iteration: int, last: dict[str, Any]) -> None:
-        """``checkpoints/<trial>/state_<iteration>_<sha256[:16]>.pt``; the newest two are kept."""
+        """``checkpoints/<trial>/state_<iteration>_<sha256[:16]>.pt``; the newest two are kept,
+        and with ``keep_eval_checkpoints`` every evaluation point's."""
         folder = self._path("checkpoints", self.trial)
         new = columns.checkpoint_file(iteration, _sha(state))
         write_atomic(f"{folder}/{new}", state, fs=self.fs)
@@ -229,9 +236,43 @@ class ParquetSink:
         # Anything at or after this iteration is from an abandoned future (or a damaged twin).
         stale = [n for it, n in found if it >= iteration and n != new]
         older = sorted((it, n) for it, n in found if it < iteration)
-        stale += [n for _, n in older[: max(0, len(older) - (KEEP_CHECKPOINTS - 1))]]
+        stale += [
+            n for it, n in older[: max(0, len(older) - (KEEP_CHECKPOINTS - 1))] if not self._kept(it)
+        ]
         for name in stale:
             _delete(self.fs, f"{folder}/{name}")
+
+
+def _checkpoints(exp_dir: str, trial: str) -> tuple[pafs.FileSystem, str, list[tuple]]:
+    """The filesystem, ``trial``'s checkpoint folder and its (iteration, name, sha) files."""
+    fs, root = resolve(exp_dir)
+    folder = join(root, "checkpoints", trial)
+    found = [
+        (int(m["it"]), n, m["sha"])
+        for n in _list(fs, folder)
+        if (m := columns.CHECKPOINT_FILE.match(n))
+    ]
+    return fs, folder, sorted(found)
+
+
+def _intact(fs: pafs.FileSystem, folder: str, name: str, sha: str) -> bytes | None:
+    """The checkpoint's bytes if they match the sha256 in its name; None with a warning."""
+    try:
+        with fs.open_input_stream(f"{folder}/{name}") as f:
+            data = f.read()
+    except OSError as e:
+        warnings.warn(
+            f"skipping unreadable checkpoint {folder}/{name}: {e}", StorageWarning, stacklevel=3
+        )
+        return None
+    if _sha(data) == sha:
+        return data
+    warnings.warn(
+        f"skipping damaged checkpoint {folder}/{name} (checksum mismatch)",
+        StorageWarning,
+        stacklevel=3,
+    )
+    return None
 
 
 def latest_checkpoint(exp_dir: str, trial: str, before: int | None = None) -> bytes | None:
@@ -240,31 +281,28 @@ def latest_checkpoint(exp_dir: str, trial: str, before: int | None = None) -> by
 
     A checkpoint whose content does not match the sha256 in its name (truncated, damaged) is
     skipped with a warning and the one before it is used."""
-    fs, root = resolve(exp_dir)
-    folder = join(root, "checkpoints", trial)
-    found = [
-        (int(m["it"]), n, m["sha"])
-        for n in _list(fs, folder)
-        if (m := columns.CHECKPOINT_FILE.match(n))
-    ]
-    for it, name, sha in sorted(found, reverse=True):
+    fs, folder, found = _checkpoints(exp_dir, trial)
+    for it, name, sha in reversed(found):
         if before is not None and it >= before:
             continue
-        try:
-            with fs.open_input_stream(f"{folder}/{name}") as f:
-                data = f.read()
-        except OSError as e:
-            warnings.warn(
-                f"skipping unreadable checkpoint {folder}/{name}: {e}", StorageWarning, stacklevel=2
-            )
-            continue
-        if _sha(data) == sha:
+        data = _intact(fs, folder, name, sha)
+        if data is not None:
             return data
-        warnings.warn(
-            f"skipping damaged checkpoint {folder}/{name} (checksum mismatch)",
-            StorageWarning,
-            stacklevel=2,
-        )
+    return None
+
+
+def checkpoint_iterations(exp_dir: str, trial: str) -> list[int]:
+    """The iterations of ``trial``'s kept checkpoints under ``exp_dir``, ascending (not read:
+    a damaged one is found by ``checkpoint_at``)."""
+    return sorted({it for it, _, _ in _checkpoints(exp_dir, trial)[2]})
+
+
+def checkpoint_at(exp_dir: str, trial: str, iteration: int) -> bytes | None:
+    """The state bytes of ``trial``'s intact checkpoint at ``iteration``, or None."""
+    fs, folder, found = _checkpoints(exp_dir, trial)
+    for it, name, sha in reversed(found):
+        if it == iteration and (data := _intact(fs, folder, name, sha)) is not None:
+            return data
     return None
 
 

@@ -325,6 +325,10 @@ class TrialConfig:
     """Play the three fixed test sets every this many iterations (and at the end)."""
     flush_every: int = _num(100, 1)
     """Write the buffered metrics and a checkpoint every this many iterations."""
+    keep_eval_checkpoints: bool = _flag(False)
+    """Also checkpoint at every evaluation point (iteration 0, every ``test_every``, the end)
+    and keep those checkpoints, not only the newest two, so ``sketchsweep evaluate --at`` can
+    play the pair at any of them (ours; their size: docs/layout.md)."""
     device: str = _one_of("auto", DEVICES)
     """'auto' (cuda if present), 'cpu' or 'cuda'."""
     threads: int = _num(1, 1)
@@ -346,6 +350,10 @@ class TrialConfig:
 
         return trial_name(self.game.setting, self.seed, self.game.gamma)
 
+    def evaluates_at(self, iteration: int) -> bool:
+        """Whether the trial plays its fixed test games at ``iteration`` (is_eval_point)."""
+        return is_eval_point(iteration, self.test_every, self.optim.iterations)
+
     @property
     def steps(self) -> int:
         """Sender steps a game may take in this setting."""
@@ -360,6 +368,11 @@ class TrialConfig:
             else:
                 out[f.name] = v
         return out
+
+
+def is_eval_point(iteration: int, test_every: int, iterations: int) -> bool:
+    """A trial plays its fixed test games at iteration 0, every ``test_every`` and its last."""
+    return iteration == 0 or iteration % test_every == 0 or iteration == iterations
 
 
 _SECTIONS = {"game": GameConfig, "data": DataConfig, "agent": AgentConfig, "optim": OptimConfig}

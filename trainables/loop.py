@@ -67,6 +67,8 @@ def run_trial(
     if trial.iteration == 0:
         progress(0, "testing")
         _evaluate(trial, games, sink, ident)
+        if cfg.keep_eval_checkpoints:  # the pair before any game: the pretrained sender
+            sink.checkpoint(trial.state_bytes(), 0, {"iteration": 0})
     buffer: list[dict] = []
     try:
         while trial.iteration < cfg.optim.iterations:
@@ -77,10 +79,15 @@ def run_trial(
                 row.update(trial.validate())
             buffer.append({**ident, "iteration": i, **row})
             last.update({k: v for k, v in row.items() if not math.isnan(v)})
-            if i % cfg.test_every == 0 or i == cfg.optim.iterations:
+            tested = cfg.evaluates_at(i)
+            if tested:
                 progress(i, "testing")
                 last.update(_evaluate(trial, games, sink, ident))
-            if i % cfg.flush_every == 0 or i == cfg.optim.iterations:
+            # A kept evaluation point's checkpoint comes with its metrics flushed, as every
+            # checkpoint does: a resume from it must find the rows before it written.
+            if i % cfg.flush_every == 0 or i == cfg.optim.iterations or (
+                tested and cfg.keep_eval_checkpoints
+            ):
                 sink.metrics(buffer)
                 buffer = []
                 sink.checkpoint(trial.state_bytes(), i, {"iteration": i, **last})
