@@ -44,6 +44,11 @@ def _schema(types: dict[str, str]) -> pa.Schema:
 METRICS_SCHEMA = _schema(columns.METRIC_TYPES)
 EVALS_SCHEMA = _schema(columns.EVAL_TYPES)
 GAMES_SCHEMA = _schema(columns.GAME_TYPES)
+CROSS_SCHEMA = _schema(columns.CROSS_TYPES)
+NEWCOMER_SCHEMA = _schema(columns.NEWCOMER_TYPES)
+SCHEMAS = {"metrics": METRICS_SCHEMA, "evals": EVALS_SCHEMA, "games": GAMES_SCHEMA,
+           "crossplay": CROSS_SCHEMA, "newcomer": NEWCOMER_SCHEMA}  # fmt: skip
+"""The schema of each folder of Parquet parts (docs/layout.md)."""
 KEEP_CHECKPOINTS = 2
 
 
@@ -332,14 +337,24 @@ def first_unreadable(exp_dir: str, trial: str) -> int | None:
     return None
 
 
+def write_part(exp_dir: str, kind: str, name: str, rows: list[dict[str, Any]]) -> str:
+    """``<exp_dir>/<kind>/<name>``: ``rows`` as one Parquet part of ``SCHEMAS[kind]`` (missing
+    floats NaN), written whole; returns its path."""
+    fs, root = resolve(exp_dir)
+    path = join(root, kind, name)
+    write_atomic(path, _parquet_bytes(_table(rows, SCHEMAS[kind], {})), fs=fs)
+    return path
+
+
 def read_parts(exp_dir: str, kind: str = "metrics", trial: str | None = None) -> pa.Table:
-    """All readable ``kind`` ('metrics', 'evals' or 'games') parts under ``exp_dir`` (a folder
-    or a URI) as one table of the layout's schema; unreadable parts are skipped with a warning,
-    parts that vanish between listing and reading silently, and columns a part lacks are null.
+    """All readable ``kind`` (a folder of ``SCHEMAS``: 'metrics', 'evals', 'games',
+    'crossplay', 'newcomer') parts under ``exp_dir`` (a folder or a URI) as one table of the
+    layout's schema; unreadable parts are skipped with a warning, parts that vanish between
+    listing and reading silently, and columns a part lacks are null.
 
     Every finished ``*.parquet`` is read (temporaries start with a dot); with ``trial``, only
-    that trial's (``<trial>__...``)."""
-    schema = {"metrics": METRICS_SCHEMA, "evals": EVALS_SCHEMA, "games": GAMES_SCHEMA}[kind]
+    that trial's (``<trial>__...``; in crossplay/, the sender's)."""
+    schema = SCHEMAS[kind]
     fs, root = resolve(exp_dir)
     tables = []
     for name in _list(fs, join(root, kind)):

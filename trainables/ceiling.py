@@ -18,14 +18,17 @@ from trainables.columns import SPLITS
 from trainables.config import TrialConfig
 from trainables.receiver import Receiver
 
+BUDGETS = (30, 100, 300, 1500)
+"""The default budgets of updates (``sketchsweep ceiling`` and ``evaluate --newcomer``)."""
+
 MEASURED = SPLITS[:2]
 """The splits a ceiling scores: seen and unseen-instance games (the receiver trains on seen
 classes; unseen classes have nothing a supervised receiver could learn from)."""
 
 
 @torch.no_grad()
-def _canvas_feats(trial, split: str) -> torch.Tensor:
-    """f_R trunk of each image's canvas after every step: [T, N, D]."""
+def _canvas_feats(trial, split: str, steps: int) -> torch.Tensor:
+    """f_R trunk of each image's canvas after every one of ``steps`` steps: [T, N, D]."""
     from trainables.pretrain import draw
 
     a = trial.agents
@@ -33,23 +36,29 @@ def _canvas_feats(trial, split: str) -> torch.Tensor:
     a.sender.eval()
     out = []
     for lo in range(0, len(sketch), 64):
-        canvases = draw(a.sender, a.renderer, sketch[lo : lo + 64], trial.cfg.game.max_steps)
+        canvases = draw(a.sender, a.renderer, sketch[lo : lo + 64], steps)
         out.append(torch.stack([a.embed(c) for c in canvases]))
     a.sender.train()
     return torch.cat(out, 1)
 
 
 def ceiling(
-    cfg: TrialConfig, updates: list[int], dataset=None, sender_init: bytes | None = None
+    cfg: TrialConfig,
+    updates: list[int],
+    dataset=None,
+    sender_init: bytes | dict | None = None,
+    steps: int | None = None,
 ) -> dict:
-    """{"k": [1..T], "updates": [...], "acc": {split: [[acc per budget] per k]}}."""
+    """{"k": [1..T], "updates": [...], "acc": {split: [[acc per budget] per k]}, "games":
+    {split: test games}}; T is
+    ``steps`` (default max_steps; a newcomer to a one-step pair reads one step)."""
     from trainables.data import test_games
     from trainables.trainable import Trial
 
     torch.manual_seed(cfg.seed)
     trial = Trial(cfg, sender_init=sender_init, dataset=dataset)
-    a, m, t_max = trial.agents, cfg.game.num_choices, cfg.game.max_steps
-    feats = {s: _canvas_feats(trial, s) for s in MEASURED}
+    a, m, t_max = trial.agents, cfg.game.num_choices, steps or cfg.game.max_steps
+    feats = {s: _canvas_feats(trial, s, t_max) for s in MEASURED}
     games = {s: test_games(trial.ds, s, num_choices=m) for s in MEASURED}
     blank = a.embed(torch.zeros(1, 1, cfg.agent.canvas_size, cfg.agent.canvas_size,
                                 device=trial.device))
@@ -87,7 +96,8 @@ def ceiling(
                         rows[s].append(float(hit.float().mean()))
         for s in MEASURED:
             acc[s].append(rows[s])
-    return {"k": list(range(1, t_max + 1)), "updates": sorted(updates), "acc": acc}
+    n = {s: len(games[s]["target"]) for s in MEASURED}
+    return {"k": list(range(1, t_max + 1)), "updates": sorted(updates), "acc": acc, "games": n}
 
 
 def format_table(result: dict) -> str:

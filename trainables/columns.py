@@ -65,6 +65,30 @@ the images are PNG bytes."""
 GAME_COLUMNS = tuple(c for c in GAME_TYPES if c not in KEY_TYPES)
 """What record.py fills in for each recorded game."""
 
+PAIR_SIDE_TYPES = {"trial": "str", "setting": "str", "seed": "int64", "gamma": "float64",
+                   "iteration": "int64"}
+"""One side of a cross-played pair: its trial's keys and the iteration of its checkpoint."""
+
+CROSS_TYPES = {
+    **{f"sender_{k}": t for k, t in PAIR_SIDE_TYPES.items()},
+    **{f"receiver_{k}": t for k, t in PAIR_SIDE_TYPES.items()},
+    "split": "str", "acc": "float64", "steps": "float64", "games": "int64",
+}  # fmt: skip
+"""crossplay/: one row per (sender, receiver) of two trials' checkpoints and split played
+(``sketchsweep evaluate --cross``; the diagonal, sender and receiver of one trial, too)."""
+
+NEWCOMER_TYPES = {
+    **KEY_TYPES, "sender": "str", "sender_iteration": "int64", "k": "int64", "updates": "int64",
+    "split": "str", "acc": "float64", "games": "int64",
+}  # fmt: skip
+"""newcomer/: one row per (trial, checkpoint iteration, sender, k, budget, split): a fresh
+receiver's accuracy after ``updates`` cross-entropy updates on the canvases after k steps of
+the ``pretrained`` sender (``sender_iteration`` 0) or the ``trained`` one (the checkpoint's)
+(``sketchsweep evaluate --newcomer``; ``trainables.newcomer``)."""
+
+NEWCOMER_SENDERS = ("pretrained", "trained")
+"""The senders a newcomer learns from: before the game and at the checkpoint."""
+
 TYPES = ("str", "int64", "float64", "bool", "bytes", "list<bytes>", "list<str>",
          "list<list<float64>>")
 """Every type named above: storage maps each to an Arrow type, analysis to a pandas dtype."""
@@ -78,6 +102,7 @@ METRICS_PART = re.compile(r"^(?P<trial>.+)__(?P<first>\d+)-(?P<last>\d+)\.parque
 POINT_PART = re.compile(r"^(?P<trial>.+)__(?P<it>\d+)\.parquet$")
 SKETCH_FILE = re.compile(r"^iter_(?P<it>\d+)\.npz$")
 CHECKPOINT_FILE = re.compile(r"^state_(?P<it>\d+)_(?P<sha>[0-9a-f]{16})\.pt$")
+CROSS_PART = re.compile(r"^(?P<sender>.+?)__(?P<receiver>.+)__(?P<it>\d+)\.parquet$")
 
 
 def metrics_part(trial: str, first: int, last: int) -> str:
@@ -98,3 +123,34 @@ def sketch_file(iteration: int) -> str:
 def checkpoint_file(iteration: int, sha: str) -> str:
     """``checkpoints/<trial>/state_<iteration>_<sha256[:16]>.pt`` (CHECKPOINT_FILE)."""
     return f"state_{iteration:07d}_{sha}.pt"
+
+
+def cross_part(sender: str, receiver: str, iteration: int) -> str:
+    """``crossplay/<sender>__<receiver>__<iteration>.parquet`` (CROSS_PART): the pair of
+    ``sender``'s sender with ``receiver``'s receiver, at the sender's checkpoint ``iteration``."""
+    return f"{sender}__{receiver}__{iteration:07d}.parquet"
+
+
+# ----------------------------------------------------------------------------- evaluate's folder
+# ``sketchsweep evaluate EXP`` writes beside EXP (docs/layout.md, "What evaluate writes"): one
+# evaluation set per dataset, in this layout (evals/, games/, sketches/, configs/), and the
+# crossplay/ and newcomer/ parts.
+
+EVALUATE_SUFFIX = "-evaluate"
+SET_PREFIX = "on_"
+OWN_DATA = "own"
+EVALUATION_FILE = "evaluation.json"
+"""In an evaluation set: the dataset it played and, per trial, the line saying which splits."""
+
+
+def evaluations_dir(exp_dir: str) -> str:
+    """Where ``sketchsweep evaluate`` writes by default: ``<EXP>-evaluate`` beside ``EXP`` (a
+    folder or a URI)."""
+    return exp_dir.rstrip("/") + EVALUATE_SUFFIX
+
+
+def set_name(dataset: str | None) -> str:
+    """The folder of an evaluation set: ``on_own`` (the trials' own datasets) or ``on_<name>``,
+    the dataset folder's or URI's last component."""
+    name = OWN_DATA if dataset is None else dataset.rstrip("/").rsplit("/", 1)[-1]
+    return SET_PREFIX + re.sub(r"[^A-Za-z0-9._-]+", "_", name)

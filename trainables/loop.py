@@ -66,7 +66,7 @@ def run_trial(
     last: dict[str, float] = {}
     if trial.iteration == 0:
         progress(0, "testing")
-        _evaluate(trial, games, sink, ident)
+        evaluate(trial, games, sink, ident)
         if cfg.keep_eval_checkpoints:  # the pair before any game: the pretrained sender
             sink.checkpoint(trial.state_bytes(), 0, {"iteration": 0})
     buffer: list[dict] = []
@@ -82,7 +82,7 @@ def run_trial(
             tested = cfg.evaluates_at(i)
             if tested:
                 progress(i, "testing")
-                last.update(_evaluate(trial, games, sink, ident))
+                last.update(evaluate(trial, games, sink, ident))
             # A kept evaluation point's checkpoint comes with its metrics flushed, as every
             # checkpoint does: a resume from it must find the rows before it written.
             if i % cfg.flush_every == 0 or i == cfg.optim.iterations or (
@@ -102,7 +102,12 @@ def _no_progress(iteration: int, doing: str) -> None:
     pass
 
 
-def _evaluate(trial: Trial, games, sink: Sink, ident: dict) -> dict[str, float]:
+def evaluate(
+    trial: Trial, games, sink: Sink, ident: dict, images: bool | None = None
+) -> dict[str, float]:
+    """Play the fixed test games ``games`` (split -> games) greedy and hand the sink their
+    evals, the seen games' canvases and the recorded games (their images where ``images``,
+    default at iteration 0 only); returns ``test_<split>_acc`` of each split."""
     rows, arrays = trial.test(games)
     i = trial.iteration
     sink.evals([{**ident, "iteration": i, **r} for r in rows])
@@ -113,6 +118,7 @@ def _evaluate(trial: Trial, games, sink: Sink, ident: dict) -> dict[str, float]:
         "canvas_size": trial.cfg.agent.canvas_size,
         "backbone": trial.cfg.agent.backbone,
     }
-    sink.canvases(i, {**arrays, "meta": np.asarray(json.dumps(meta))})
-    sink.games(i, record_games(trial, games, {**ident, "iteration": i}))
+    if arrays:  # the seen games' canvases (an evaluation on other classes has none)
+        sink.canvases(i, {**arrays, "meta": np.asarray(json.dumps(meta))})
+    sink.games(i, record_games(trial, games, {**ident, "iteration": i}, images))
     return {f"test_{r['split']}_acc": r["acc"] for r in rows}

@@ -41,26 +41,28 @@ def chosen_games(labels: np.ndarray, sender: np.ndarray) -> np.ndarray:
     return np.asarray([int(np.argmax(cls == c)) for c in np.unique(cls)], dtype=np.int64)
 
 
-def record_games(trial: Trial, games: dict[str, dict[str, np.ndarray]], keys: dict) -> list[dict]:
-    """One row per recorded game of every split (columns: docs/layout.md, games), ``keys``
-    (trial, setting, seed, gamma, iteration) in each; the images at iteration 0 only."""
+def record_games(
+    trial: Trial,
+    games: dict[str, dict[str, np.ndarray]],
+    keys: dict,
+    images: bool | None = None,
+) -> list[dict]:
+    """One row per recorded game of every split in ``games`` (columns: docs/layout.md, games),
+    ``keys`` (trial, setting, seed, gamma, iteration) in each; the images at iteration 0 only,
+    or wherever ``images`` says (an evaluation's games have no iteration 0 to take them from)."""
     rows: list[dict[str, Any]] = []
-    for split in SPLITS:
+    if images is None:
+        images = keys.get("iteration") == 0
+    for split in (s for s in SPLITS if s in games):
         g, data = games[split], trial.ds.split(split)
         idx = chosen_games(data.labels, g["sender"])
-        batch = trial.make_batch(
-            split,
-            torch.as_tensor(g["sender"][idx]).long(),
-            torch.as_tensor(g["context"][idx]).long(),
-            torch.as_tensor(g["target"][idx]).long(),
-        )
-        ro = trial.play(batch, keep_canvases=True)
-        rows += _rows(ro, g, idx, data, trial.ds.classes_of(split), {**keys, "split": split})
+        ro = trial.play(trial.fixed_batch(split, g, idx), keep_canvases=True)
+        names = trial.ds.classes_of(split)
+        rows += _rows(ro, g, idx, data, names, {**keys, "split": split}, images)
     return rows
 
 
-def _rows(ro, g, idx, data, class_names: list[str], keys: dict) -> list[dict[str, Any]]:
-    images = keys.get("iteration") == 0
+def _rows(ro, g, idx, data, class_names: list[str], keys: dict, images: bool) -> list[dict]:
     canv = (ro.canvases[:, :, 0].clamp(0, 1) * 255).round().to(torch.uint8).cpu().numpy()
     probs = ro.probs.float().cpu().numpy()  # [B, R, M + 1]
     ended = ro.game_steps.cpu().numpy()  # [B] 1..T

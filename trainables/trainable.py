@@ -62,11 +62,15 @@ class Trial:
     """Everything a trial needs to continue: weights, optimisers, schedules, RNGs, iteration."""
 
     def __init__(
-        self, cfg: TrialConfig, sender_init: bytes | None = None, dataset=None, backbone=None
+        self,
+        cfg: TrialConfig,
+        sender_init: bytes | dict | None = None,
+        dataset=None,
+        backbone=None,
     ):
-        """``sender_init``: the pretrained sender's bytes (None: pretrain or load the cached
-        one); ``dataset``: a loaded dataset (None: load cfg.data); ``backbone``: an f_R module
-        to use instead of loading cfg.agent.backbone (the bench's random weights)."""
+        """``sender_init``: the pretrained sender's bytes or state dict (None: pretrain or load
+        the cached one); ``dataset``: a loaded dataset (None: load cfg.data); ``backbone``: an
+        f_R module to use instead of loading cfg.agent.backbone (the bench's random weights)."""
         from trainables.data import load_dataset
 
         self.cfg = cfg
@@ -80,9 +84,17 @@ class Trial:
             from trainables.pretrain import pretrained_sender
 
             sender_init = pretrained_sender(cfg, dataset=self.ds)
-        self.agents.sender.load_state_dict(torch.load(io.BytesIO(sender_init), weights_only=True))
+        if not isinstance(sender_init, dict):
+            sender_init = torch.load(io.BytesIO(sender_init), weights_only=True)
+        self.agents.sender.load_state_dict(sender_init)
         self.agents.sender.freeze_norm()  # BatchNorm as pretrained, in eval for the game [ref]
-        self.splits = {s: self._split_tensors(getattr(self.ds, s)) for s in SPLITS}
+        made: dict[int, dict[str, torch.Tensor]] = {}  # a split under two names: one copy
+        self.splits = {}
+        for name in SPLITS:
+            split = getattr(self.ds, name)
+            if id(split) not in made:
+                made[id(split)] = self._split_tensors(split)
+            self.splits[name] = made[id(split)]
         a = self.agents
         o = cfg.optim
         self.opt_sender = torch.optim.Adam(a.sender.parameters(), lr=o.sender_lr, betas=(0.9, 0.999))
@@ -101,7 +113,10 @@ class Trial:
         sk = torch.from_numpy(split.sketches).float().div(255)[:, None].to(self.device)
         labels = torch.from_numpy(np.asarray(split.labels)).long()
         classes = sorted(set(labels.tolist()))
-        by_class = torch.stack([torch.nonzero(labels == c)[:, 0] for c in classes])  # [C, n]
+        members = [torch.nonzero(labels == c)[:, 0] for c in classes]
+        # [C, n] for random games; None where classes differ in size (an evaluation's pool of
+        # another dataset's classes, which plays its fixed test games only)
+        by_class = torch.stack(members) if len({len(m) for m in members}) == 1 else None
         return {
             "feats": features(self.agents.embed, imgs),
             "sketch_feats": features(self.agents.embed, sk),
@@ -118,6 +133,8 @@ class Trial:
         """Random games of ``split``: (sender image [B], context [B, M], target slot [B]),
         indices into the split; M distinct classes, a random target slot."""
         by_class = self.splits[split]["by_class"]
+        if by_class is None:
+            raise ValueError(f"split {split}'s classes differ in size: no random games of it")
         c, n = by_class.shape
         m = self.cfg.game.num_choices
         classes = torch.rand(size, c, generator=gen).argsort(1)[:, :m]  # [B, M] distinct
@@ -140,6 +157,11 @@ class Trial:
             sp["sketch"][sender_idx], sp["sketch_feats"][sender_idx], sp["feats"][ctx_idx],
             target.to(dev),
         )
+
+    def fixed_batch(self, split: str, g: dict[str, np.ndarray], rows) -> Batch:
+        """The fixed test games ``g`` of ``split`` at ``rows`` (a slice or indices) as a Batch."""
+        idx = (torch.as_tensor(g[k][rows]).long() for k in ("sender", "context", "target"))
+        return self.make_batch(split, *idx)
 
     # ---------------------------------------------------------------- schedules
     def lrs(self, i: int) -> tuple[float, float]:
@@ -245,9 +267,12 @@ class Trial:
 
     # ---------------------------------------------------------------- evaluation
     @torch.no_grad()
-    def play(self, batch: Batch, keep_canvases: bool = False) -> Rollout:
-        """Greedy games, dropout off, every step recorded (for the probes)."""
-        cfg = self.cfg
+    def play(
+        self, batch: Batch, keep_canvases: bool = False, rules: TrialConfig | None = None
+    ) -> Rollout:
+        """Greedy games, dropout off, every step recorded (for the probes), under the game
+        rules of ``rules`` (default this trial's config: cross-play plays by the receiver's)."""
+        cfg = rules or self.cfg
         play = Play(
             cfg.steps,
             early_decision=cfg.rules.early_decision,
@@ -287,27 +312,29 @@ class Trial:
             out[name] = float(np.mean(v)) if v else math.nan
         return out
 
+    def play_fixed(
+        self, split: str, g: dict[str, np.ndarray], rules: TrialConfig | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Play the fixed test games ``g`` of ``split`` greedy, TEST_CHUNK at a time: (correct
+        bool [N], steps int [N], final canvas [N, H, W]) on the CPU."""
+        cor, stp, canv = [], [], []
+        for lo in range(0, len(g["sender"]), TEST_CHUNK):
+            ro = self.play(self.fixed_batch(split, g, slice(lo, lo + TEST_CHUNK)), rules=rules)
+            cor.append(ro.correct.cpu())
+            stp.append(ro.game_steps.cpu())
+            canv.append(ro.final_canvas[:, 0].cpu())
+        return torch.cat(cor), torch.cat(stp), torch.cat(canv)
+
     def test(self, games: dict[str, dict[str, np.ndarray]]) -> tuple[list[dict], dict]:
-        """Play the fixed test games of each split; canvases of the seen ones for conventions."""
+        """Play the fixed test games of each split in ``games`` (all three in training; an
+        evaluation on another dataset may hold only unseen-class games); the canvases of the
+        seen ones for conventions ({} without seen games)."""
         rows, arrays = [], {}
-        for split in SPLITS:
+        for split in (s for s in SPLITS if s in games):
             g = games[split]
             sp = self.splits[split]
             n = len(g["sender"])
-            cor, stp, canv = [], [], []
-            for lo in range(0, n, TEST_CHUNK):
-                sl = slice(lo, lo + TEST_CHUNK)
-                batch = self.make_batch(
-                    split,
-                    torch.as_tensor(g["sender"][sl]).long(),
-                    torch.as_tensor(g["context"][sl]).long(),
-                    torch.as_tensor(g["target"][sl]).long(),
-                )
-                ro = self.play(batch)
-                cor.append(ro.correct.cpu())
-                stp.append(ro.game_steps.cpu())
-                canv.append(ro.final_canvas[:, 0].cpu())
-            cor_t, stp_t = torch.cat(cor), torch.cat(stp)
+            cor_t, stp_t, canv_t = self.play_fixed(split, g)
             rows.append(
                 {
                     "split": split,
@@ -318,7 +345,7 @@ class Trial:
             )
             if split == "seen":
                 arrays = {
-                    "canvases": (torch.cat(canv).clamp(0, 1) * 255).round().to(torch.uint8).numpy(),
+                    "canvases": (canv_t.clamp(0, 1) * 255).round().to(torch.uint8).numpy(),
                     "labels": sp["labels"][torch.as_tensor(g["sender"]).long()].numpy(),
                     "sender": np.asarray(g["sender"], dtype=np.int64),
                     "steps": stp_t.numpy().astype(np.int64),
