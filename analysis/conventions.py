@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from analysis import stats
 from analysis.aggregate import label, over_seeds, sort_settings
 from analysis.convention_plots import (  # noqa: F401  (the figures, re-exported)
     evolution_grid,
@@ -329,22 +330,27 @@ def convention_metrics(
     images_fn: ImagesFn | None = None,
     per_trial: pd.DataFrame | None = None,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(symbolicity, semanticity): per (setting, gamma) ``label``, ``mean``, ``sd``, ``n_seeds``
-    and the evaluation ``iteration`` range, ``images`` first (its gamma NaN)."""
+    """(symbolicity, semanticity): per (setting, gamma) ``label``, ``mean``, ``sd``, the 95 %
+    bootstrap interval of the mean over seeds (``ci_low``, ``ci_high``: stats.bootstrap_ci,
+    NaN below 3 seeds), ``n_seeds`` and the evaluation ``iteration`` range, ``images`` first
+    (its gamma NaN)."""
     if per_trial is None:
         per_trial = convention_per_trial(results, at, features_fn, vectors_fn, images_fn)
     return _aggregate(per_trial, "symbolicity"), _aggregate(per_trial, "semanticity")
 
 
 def _aggregate(per_trial: pd.DataFrame, value: str) -> pd.DataFrame:
-    cols = ["setting", "gamma", "label", "mean", "sd", "n_seeds", "iteration_min", "iteration_max"]
+    cols = ["setting", "gamma", "label", "mean", "sd", "ci_low", "ci_high", "n_seeds",
+            "iteration_min", "iteration_max"]  # fmt: skip
     d = per_trial.dropna(subset=[value])
     if d.empty:
         return pd.DataFrame(columns=cols)
     out = over_seeds(d, value, by=("setting", "gamma"))
-    its = (
-        d.groupby(["setting", "gamma"], dropna=False)["iteration"].agg(["min", "max"]).reset_index()
-    )
+    g = d.groupby(["setting", "gamma"], dropna=False)
+    its = g["iteration"].agg(["min", "max"]).reset_index()
+    ci = g[value].apply(lambda x: stats.bootstrap_ci(x.to_numpy()))  # Table 1's, over seeds
+    its["ci_low"] = [lo for lo, _ in ci]  # the same groups, in the same order as its
+    its["ci_high"] = [hi for _, hi in ci]
     out = out.merge(
         its.rename(columns={"min": "iteration_min", "max": "iteration_max"}),
         on=["setting", "gamma"],

@@ -133,8 +133,15 @@ def _table_md(df: pd.DataFrame, value_name: str) -> str:
                 else f"{r.iteration_min}–{r.iteration_max}"
             )
         )
-        rows.append(f"| {r.label} | {r.mean:.2f} ± {sd} | {r.n_seeds} | {its} |")
+        ci = "" if math.isnan(r.ci_low) else f" [{r.ci_low:.2f}, {r.ci_high:.2f}]"
+        rows.append(f"| {r.label} | {r.mean:.2f} ± {sd}{ci} | {r.n_seeds} | {its} |")
     return "\n".join(rows) + "\n"
+
+
+CONVENTION_CI = (
+    "_Mean ± SD over seeds; in square brackets the 95 % bootstrap interval of the mean where "
+    "there are 3 seeds or more, as in Table 1._"
+)
 
 
 def write_report(
@@ -294,6 +301,7 @@ def _write_md(results, out, log, table, comp, sym, sem, kstep_setting) -> Path:
     lines += img("symbolicity.png", "symbolicity")
     lines += ["## Semanticity (Table 2: Pearson r, feature vs word-vector class similarities)", ""]
     lines += [_table_md(sem, "correlation") if not sem.empty else "_not measured (see notes)_", ""]
+    lines += [CONVENTION_CI, ""] if not (sym.empty and sem.empty) else []
     tsne = [n for n in log.made if n.startswith("tsne_")]
     evol = [n for n in log.made if n.startswith("evolution_")]
     lines += ["## t-SNE of the features (Fig. 4)", ""]

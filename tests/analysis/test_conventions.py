@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import importlib.util
+import math
 
 import numpy as np
+import pandas as pd
 import pytest
 from analysis_fakes import CLASS_NAMES, N_CLASSES, fake_images, fake_vectors
 from scipy.stats import pearsonr
@@ -134,3 +136,26 @@ def test_default_images_and_vectors_fit_together():
     vec = cv.default_vectors(names)
     assert vec.shape == (len(names), 50)
     assert np.isfinite(cv.semanticity(cv.pixel_features(images), labels, vec))
+
+
+def test_table2_intervals_against_hand_computed_numbers():
+    """Table 2 (and the symbolicity table) carry Table 1's bootstrap interval over seeds: at 3
+    seeds the range of the three, at {0, 1, 1, 1} [0.25, 1] (tests/analysis/test_stats.py
+    works both out), none below 3 seeds."""
+    from analysis.report import _table_md
+
+    rows = [("complete", 0.85, [0.2, 0.5, 0.3]), ("max-step", 0.85, [0.0, 1.0, 1.0, 1.0]),
+            ("one-step", 0.85, [0.4, 0.6]), ("images", math.nan, [0.7, 0.7, 0.7])]  # fmt: skip
+    per_trial = pd.DataFrame(
+        [{"trial": f"{s}_s{i}", "setting": s, "seed": i, "gamma": g, "iteration": 40,
+          "symbolicity": v, "semanticity": v} for s, g, vs in rows for i, v in enumerate(vs)]
+    )  # fmt: skip
+    sym, sem = cv.convention_metrics(None, per_trial=per_trial)
+    got = sem.set_index("label")[["ci_low", "ci_high"]]
+    assert got.loc["complete"].tolist() == pytest.approx([0.2, 0.5], abs=1e-12)
+    assert got.loc["max-step"].tolist() == pytest.approx([0.25, 1.0], abs=1e-12)
+    assert got.loc["images"].tolist() == pytest.approx([0.7, 0.7])
+    assert got.loc["one-step"].isna().all()
+    md = _table_md(sem, "correlation")
+    assert "| complete | 0.33 ± 0.15 [0.20, 0.50] | 3 | 40 |" in md  # SD of 0.2, 0.5, 0.3
+    assert "| one-step | 0.50 ± 0.14 | 2 | 40 |" in md
