@@ -33,6 +33,13 @@ def _configure(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
         metavar="ITERATION",
         help="evaluation point of Table 1 and the conventions (default each trial's last)",
     )
+    p.add_argument(
+        "--evaluations",
+        default=None,
+        metavar="DIR",
+        help="where `sketchsweep evaluate` wrote (default EXPERIMENT_DIR-evaluate and "
+        "EXPERIMENT_DIR itself)",
+    )
     return p
 
 
@@ -40,7 +47,10 @@ def run(args: argparse.Namespace, **hooks: Any) -> int:
     """Write the analysis; raises UserError for a bad folder or setting (the CLI exits 2)."""
     from analysis.report import write_report
 
-    path = write_report(args.experiment, out=args.out, setting=args.setting, at=args.at, **hooks)
+    path = write_report(
+        args.experiment, out=args.out, setting=args.setting, at=args.at,
+        evaluations=args.evaluations, **hooks,
+    )  # fmt: skip
     page = path.with_name("report.html")
     print(f"wrote {path}" + (f" and {page}" if page.exists() else ""))
     return 0

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis import conventions, curves, html, stats, tables
+from analysis import conventions, curves, evaluated, html, stats, tables
 from analysis.aggregate import label, setting_rank
 from analysis.load import Results, exists, load
 from trainables.errors import UserError
@@ -152,13 +152,16 @@ def write_report(
     features_fn: conventions.FeaturesFn | None = None,
     vectors_fn: conventions.VectorsFn | None = None,
     images_fn: conventions.ImagesFn | None = None,
+    evaluations: str | None = None,
 ) -> Path:
     """Write every output of ``exp_dir`` (a folder or a URI) into ``out`` (default
     ``default_out(exp_dir)``) and return the path of its report.md (report.html beside it: the
     same, and the game viewer). ``at``: the iteration of Table 1 and the conventions
     (default each trial's last evaluation) and of the comparisons between settings;
     ``setting``: the k-step plots' setting (kstep.png our probe val_acc_k, kstep_ref.png the
-    reference's val_ref_acc_k)."""
+    reference's val_ref_acc_k); ``evaluations``: where ``sketchsweep evaluate`` wrote
+    (default ``<EXP>-evaluate`` and EXP itself: analysis.evaluated.places). An evaluation set
+    of evaluate's (no metrics: it trained nothing) gets its own short report."""
     exp_dir = str(exp_dir)
     log = _Log()
     if not exists(exp_dir):
@@ -169,6 +172,10 @@ def write_report(
         warnings.simplefilter("always")
         results = load(exp_dir)
     log.notes += [f"loading: {w.message}" for w in caught if worth_noting(w)]
+    if results.metrics.empty and evaluated.set_record(exp_dir):
+        out = Path(out) if out is not None else default_out(exp_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        return evaluated.write_set_report(results, out, log)
     if results.metrics.empty:
         raise UserError(f"{exp_dir} has no metrics yet: wait for the first flush or check the path")
     settings = sorted(results.metrics["setting"].unique(), key=setting_rank)
@@ -234,12 +241,17 @@ def write_report(
                 sym, out / "symbolicity.png", chance
             )
     _per_setting(results, sketches, out, log)
-    md = _write_md(results, out, log, table, comp, sym, sem, kstep_setting)
+    extra: list[str] = []
+    with log.step("evaluate's outputs"):
+        evaluated.clear(out)
+        ev = evaluated.load_evaluated(exp_dir, evaluations)
+        extra = evaluated.sections(ev, out, log.made, at)
+    md = _write_md(results, out, log, table, comp, sym, sem, kstep_setting, extra)
     notes = len(log.notes)
     with log.step("report.html"):
         log.made["report.html"] = html.write_html(md, results, out / "report.html")
     if len(log.notes) > notes:  # report.md says why report.html is missing or partial
-        md = _write_md(results, out, log, table, comp, sym, sem, kstep_setting)
+        md = _write_md(results, out, log, table, comp, sym, sem, kstep_setting, extra)
     return md
 
 
@@ -272,7 +284,7 @@ def _per_setting(
                 log.made[what] = conventions.evolution_grid(results, s.trial, out / what)
 
 
-def _write_md(results, out, log, table, comp, sym, sem, kstep_setting) -> Path:
+def _write_md(results, out, log, table, comp, sym, sem, kstep_setting, extra=()) -> Path:
     def img(name: str, caption: str) -> list[str]:
         return (
             [f"![{caption}]({name})", ""]
@@ -308,6 +320,7 @@ def _write_md(results, out, log, table, comp, sym, sem, kstep_setting) -> Path:
     lines += [ln for n in tsne for ln in img(n, n[5:-4])] or ["_none drawn (see notes)_", ""]
     lines += ["## Evolution of the final canvases (Fig. 5)", ""]
     lines += [ln for n in evol for ln in img(n, n[10:-4])] or ["_none drawn (see notes)_", ""]
+    lines += extra  # what sketchsweep evaluate wrote: cross-play, newcomers, other data
     if log.notes:
         lines += ["## Notes", "", *(f"- {n}" for n in dict.fromkeys(log.notes)), ""]
     path = out / "report.md"

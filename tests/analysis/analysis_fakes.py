@@ -224,3 +224,54 @@ def game_rows(setting, seed, gamma, iteration, images: bool) -> list[dict]:
                 }
             )  # fmt: skip
     return rows
+
+
+def cross_acc(sender_seed: int, receiver_seed: int) -> float:
+    """The seen accuracy of a fake cross-played pair: 0.9 for a pair itself, else less."""
+    return 0.9 if sender_seed == receiver_seed else 0.3 + 0.1 * sender_seed + 0.05 * receiver_seed
+
+
+def write_crossplay(root: Path, trials: list[tuple[str, float, int]], iteration: int = 40) -> Path:
+    """crossplay/ parts (docs/layout.md) of every sender with every receiver of ``trials``
+    ((setting, gamma, seed) each), ``cross_acc`` of their seeds, steps 1 + seed / 10 of the
+    sender; a pair across settings plays at 0.2 below."""
+    from sketchsweep.storage import write_part
+    from trainables.columns import cross_part
+
+    for s in trials:
+        for r in trials:
+            side = {}
+            for prefix, (setting, gamma, seed) in (("sender", s), ("receiver", r)):
+                side |= {f"{prefix}_trial": trial_name(setting, seed, gamma),
+                         f"{prefix}_setting": setting, f"{prefix}_seed": seed,
+                         f"{prefix}_gamma": gamma, f"{prefix}_iteration": iteration}  # fmt: skip
+            acc = cross_acc(s[2], r[2]) - (0.2 if s[:2] != r[:2] else 0.0)
+            row = {**side, "split": "seen", "acc": acc, "steps": 1 + s[2] / 10, "games": 36}
+            name = cross_part(side["sender_trial"], side["receiver_trial"], iteration)
+            write_part(str(root), "crossplay", name, [row])
+    return root
+
+
+def newcomer_acc(sender: str, seed: int, updates: int, split: str) -> float:
+    """A fake newcomer's accuracy: the trained sender read 0.1 better, more updates better."""
+    return 0.4 + (0.1 if sender == "trained" else 0.0) + 0.01 * seed + updates / 1000 - (
+        0.05 if split == "unseen_instance" else 0.0)  # fmt: skip
+
+
+def write_newcomer(root: Path, setting: str, seeds, iteration: int = 40, k: int = 2) -> Path:
+    """newcomer/ parts of ``setting`` (gamma 0.85): k = 1..``k``, budgets 10 and 100, the
+    accuracy ``newcomer_acc`` at k = ``k`` and 0 below it."""
+    from sketchsweep.storage import write_part
+
+    for seed in seeds:
+        trial = trial_name(setting, seed, 0.85)
+        rows = [
+            {"trial": trial, "setting": setting, "seed": seed, "gamma": 0.85,
+             "iteration": iteration, "sender": sender, "k": kk, "updates": u, "split": split,
+             "sender_iteration": 0 if sender == "pretrained" else iteration, "games": 36,
+             "acc": newcomer_acc(sender, seed, u, split) if kk == k else 0.0}
+            for sender in ("pretrained", "trained") for kk in range(1, k + 1)
+            for u in (10, 100) for split in ("seen", "unseen_instance")
+        ]  # fmt: skip
+        write_part(str(root), "newcomer", point_part(trial, iteration), rows)
+    return root
