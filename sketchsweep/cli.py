@@ -229,11 +229,13 @@ def build_parser() -> argparse.ArgumentParser:
     from analysis.compare import add_parser as add_compare
     from sketchsweep.benchcmd import add_parser as add_bench
     from sketchsweep.datacmd import add_parsers as add_data
+    from sketchsweep.evalcmd import add_parser as add_evaluate
 
     add_data(sub)
     add_analyze(sub)
     add_compare(sub)
     add_bench(sub)
+    add_evaluate(sub)
     return p
 
 

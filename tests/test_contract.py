@@ -24,17 +24,20 @@ def _section(title: str) -> set[str]:
         ("metrics columns", columns.METRIC_TYPES, storage.METRICS_SCHEMA),
         ("evals columns", columns.EVAL_TYPES, storage.EVALS_SCHEMA),
         ("games columns", columns.GAME_TYPES, storage.GAMES_SCHEMA),
+        ("crossplay columns", columns.CROSS_TYPES, storage.CROSS_SCHEMA),
+        ("newcomer columns", columns.NEWCOMER_TYPES, storage.NEWCOMER_SCHEMA),
     ],
 )
 def test_layout_storage_and_analysis_name_the_same_columns(section, types, schema):
     """One list of columns per table (trainables.columns): docs/layout.md names each, storage
     writes exactly them in that order, analysis reads exactly them."""
-    from analysis import load
+    from analysis import evaluated, load
 
     assert set(types) <= _section(section)
     assert schema.names == list(types)
     read = {"metrics columns": load.METRICS_COLUMNS, "evals columns": load.EVALS_COLUMNS,
-            "games columns": load.GAMES_COLUMNS}[section]
+            "games columns": load.GAMES_COLUMNS, "crossplay columns": evaluated.CROSS_COLUMNS,
+            "newcomer columns": evaluated.NEWCOMER_COLUMNS}[section]
     assert list(read) == list(types)
     assert set(types.values()) <= set(columns.TYPES)
 
@@ -57,6 +60,10 @@ def test_layout_documents_the_key_types():
         ("checkpoints/<trial>/state_<iteration>_<sha256[:16]>.pt",
          columns.checkpoint_file(25, "0123456789abcdef"), columns.CHECKPOINT_FILE,
          {"it": "0000025", "sha": "0123456789abcdef"}),
+        ("crossplay/<sender>__<receiver>__<iteration>.parquet",
+         columns.cross_part("complete_s0_g0.85", "sender-fixed_s1_g0.95", 1200),
+         columns.CROSS_PART, {"sender": "complete_s0_g0.85", "receiver": "sender-fixed_s1_g0.95",
+                              "it": "0001200"}),
     ],
 )  # fmt: skip
 def test_each_file_name_is_made_and_matched_by_the_contract(template, made, pattern, groups):

@@ -56,9 +56,18 @@ def test_newcomer_table(tmp_path):
     # 0.4 + 0.1 (trained) + 0.01 seed + 100 / 1000, over seeds 0, 1, 2: 0.61 ± 0.01
     assert (r["acc_mean"], r["acc_sd"], r["n_seeds"]) == pytest.approx((0.61, 0.01, 3))
     md = newcomer.to_markdown(t)
-    assert "| sender | seen @10 | seen @100 | unseen instance @10 | unseen instance @100 | seeds |" in md
-    assert "| pretrained (iteration 0) | 42.00 ± 1.00 | 51.00 ± 1.00 | 37.00 ± 1.00 | 46.00 ± 1.00 | 3 |" in md
-    assert "| trained (iteration 40) | 52.00 ± 1.00 | 61.00 ± 1.00 | 47.00 ± 1.00 | 56.00 ± 1.00 | 3 |" in md
+    assert (
+        "| sender | seen @10 | seen @100 | unseen instance @10 | unseen instance @100 | seeds |"
+        in md
+    )
+    assert (
+        "| pretrained (iteration 0) | 42.00 ± 1.00 | 51.00 ± 1.00 | 37.00 ± 1.00 | 46.00 ± 1.00 | 3 |"
+        in md
+    )
+    assert (
+        "| trained (iteration 40) | 52.00 ± 1.00 | 61.00 ± 1.00 | 47.00 ± 1.00 | 56.00 ± 1.00 | 3 |"
+        in md
+    )
     assert "| trained − pretrained | +10.00 pp | +10.00 pp | +10.00 pp | +10.00 pp | |" in md
     k1 = newcomer.table(ev.newcomer, k=1)
     assert (k1["acc_mean"] == 0).all() and newcomer.table(ev.newcomer, at=7).empty
@@ -94,7 +103,10 @@ def test_analyze_shows_what_evaluate_wrote_beside_the_experiment(tmp_path):
     for png in ("crossplay_complete_g0.85.png", "crossplay_max-step_g0.85.png",
                 "crossplay_settings.png"):  # fmt: skip
         assert f"]({png})" in md and (out / png).stat().st_size > 0
-    assert "| sender \\ receiver | complete | max-step |\n|---|---|---|\n| complete | 45.00 | 40.00 |" in md
+    assert (
+        "| sender \\ receiver | complete | max-step |\n|---|---|---|\n| complete | 45.00 | 40.00 |"
+        in md
+    )
     assert "| trained − pretrained | +10.00 pp |" in md
     assert "## Evaluation set `on_other`: the pairs on `/d/other`" in md
     assert "- other: its classes differ: unseen-class games only" in md

@@ -1,5 +1,5 @@
 """The commands that run without Ray never import it (issue "Correct on every thread
-count"): ``trial``, ``data``, ``ceiling``, ``bench`` and ``analyze``, each run in one fresh
+count"): ``trial``, ``data``, ``ceiling``, ``bench``, ``evaluate`` and ``analyze``, each run in one fresh
 interpreter, in turn, with ``sys.modules`` read after each."""
 
 from __future__ import annotations
@@ -39,7 +39,12 @@ def test_commands_without_ray_never_import_it(tmp_path, toy_dataset):
         ("ceiling", ["ceiling", "--updates", "2", *data, *sets]),
         ("bench", ["bench", "--device", "cpu", "--repeats", "1", "--scale-batches", "",
                    "--scale-canvases", "", *sets]),
-        ("analyze", ["analyze", out, "--out", str(tmp_path / "analysis")]),
+        ("evaluate", ["evaluate", out, "--out", str(tmp_path / "ev")]),
+        ("evaluate --cross", ["evaluate", out, "--cross", "--out", str(tmp_path / "ev")]),
+        ("evaluate --newcomer", ["evaluate", out, "--newcomer", "--updates", "2",
+                                 "--out", str(tmp_path / "ev")]),
+        ("analyze", ["analyze", out, "--out", str(tmp_path / "analysis"),
+                     "--evaluations", str(tmp_path / "ev")]),
     ]
     proc = subprocess.run(
         [sys.executable, "-c", SCRIPT, json.dumps(commands)],
