@@ -143,7 +143,11 @@ def heatmap(
                 text += f"\n{steps.iat[i, j]:.1f} st"
             ax.text(j, i, text, ha="center", va="center", fontsize=8,
                     color="white" if a[i, j] < 0.6 else "black")  # fmt: skip
-    ax.set_xticks(range(a.shape[1]), [str(c) for c in acc.columns], rotation=30, ha="right")
+    names = [str(c) for c in acc.columns]
+    turn = max(map(len, names), default=0) > 3  # setting names, not seeds
+    ax.set_xticks(
+        range(a.shape[1]), names, rotation=30 if turn else 0, ha="right" if turn else "center"
+    )
     ax.set_yticks(range(a.shape[0]), [str(r) for r in acc.index])
     ax.set_xlabel(str(acc.columns.name or "receiver"))
     ax.set_ylabel(str(acc.index.name or "sender"))
