@@ -34,6 +34,13 @@ def _configure(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
         help="evaluation point of Table 1 and the conventions (default each trial's last)",
     )
     p.add_argument(
+        "--evaluations",
+        default=None,
+        metavar="DIR",
+        help="where `sketchsweep evaluate` wrote (default EXPERIMENT_DIR-evaluate and "
+        "EXPERIMENT_DIR itself)",
+    )
+    p.add_argument(
         "--conventions",
         choices=("ours", "reference", "both"),
         default="ours",
@@ -54,6 +61,7 @@ def run(args: argparse.Namespace, **hooks: Any) -> int:
         setting=args.setting,
         at=args.at,
         measures=measures,
+        evaluations=args.evaluations,
         **hooks,
     )
     page = path.with_name("report.html")

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from analysis import stats
 from analysis.aggregate import label, over_seeds, sort_settings
 from analysis.convention_plots import (  # noqa: F401  (the figures, re-exported)
     evolution_grid,
@@ -424,8 +425,10 @@ def convention_metrics(
     per_trial: pd.DataFrame | None = None,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(symbolicity, semanticity): per measure and (setting, gamma) ``label``, ``mean``, ``sd``,
-    ``n_seeds`` and the evaluation ``iteration`` range; within a measure ``images`` first (its
-    gamma NaN). The measures keep the order they have in ``per_trial``."""
+    the 95 % bootstrap interval of the mean over seeds (``ci_low``, ``ci_high``:
+    stats.bootstrap_ci, NaN below 3 seeds), ``n_seeds`` and the evaluation ``iteration``
+    range; within a measure ``images`` first (its gamma NaN). The measures keep the order they
+    have in ``per_trial``."""
     if per_trial is None:
         per_trial = convention_per_trial(results, at, features_fn, vectors_fn, images_fn)
     return _aggregate(per_trial, "symbolicity"), _aggregate(per_trial, "semanticity")
@@ -438,6 +441,8 @@ AGGREGATE_COLUMNS = [
     "label",
     "mean",
     "sd",
+    "ci_low",
+    "ci_high",
     "n_seeds",
     "iteration_min",
     "iteration_max",
@@ -445,6 +450,8 @@ AGGREGATE_COLUMNS = [
 
 
 def _aggregate(per_trial: pd.DataFrame, value: str) -> pd.DataFrame:
+    if "measure" not in per_trial:  # rows made by hand, of one measure: ours
+        per_trial = per_trial.assign(measure="ours")
     parts = [
         _aggregate_one(d.dropna(subset=[value]), value).assign(measure=measure)
         for measure, d in per_trial.groupby("measure", sort=False)
@@ -459,9 +466,11 @@ def _aggregate_one(d: pd.DataFrame, value: str) -> pd.DataFrame:
     if d.empty:
         return pd.DataFrame(columns=AGGREGATE_COLUMNS[1:])
     out = over_seeds(d, value, by=("setting", "gamma"))
-    its = (
-        d.groupby(["setting", "gamma"], dropna=False)["iteration"].agg(["min", "max"]).reset_index()
-    )
+    g = d.groupby(["setting", "gamma"], dropna=False)
+    its = g["iteration"].agg(["min", "max"]).reset_index()
+    ci = g[value].apply(lambda x: stats.bootstrap_ci(x.to_numpy()))  # Table 1's, over seeds
+    its["ci_low"] = [lo for lo, _ in ci]  # the same groups, in the same order as its
+    its["ci_high"] = [hi for _, hi in ci]
     out = out.merge(
         its.rename(columns={"min": "iteration_min", "max": "iteration_max"}),
         on=["setting", "gamma"],

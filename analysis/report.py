@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis import conventions, curves, html, stats, status, tables
+from analysis import conventions, curves, evaluated, html, stats, status, tables
 from analysis.aggregate import count, label, setting_rank
 from analysis.load import Results, exists, load
 from trainables.errors import UserError
@@ -179,8 +179,15 @@ def _table_md(df: pd.DataFrame, value_name: str) -> str:
                 else f"{r.iteration_min}–{r.iteration_max}"
             )
         )
-        rows.append(f"| {r.label} | {r.mean:.2f} ± {sd} | {r.n_seeds} | {its} |")
+        ci = "" if math.isnan(r.ci_low) else f" [{r.ci_low:.2f}, {r.ci_high:.2f}]"
+        rows.append(f"| {r.label} | {r.mean:.2f} ± {sd}{ci} | {r.n_seeds} | {its} |")
     return "\n".join(rows) + "\n"
+
+
+CONVENTION_CI = (
+    "_Mean ± SD over seeds; in square brackets the 95 % bootstrap interval of the mean where "
+    "there are 3 seeds or more, as in Table 1._"
+)
 
 
 def write_report(
@@ -192,6 +199,7 @@ def write_report(
     vectors_fn: conventions.VectorsFn | None = None,
     images_fn: conventions.ImagesFn | None = None,
     measures: Sequence[str] = ("ours",),
+    evaluations: str | None = None,
 ) -> Path:
     """Write every output of ``exp_dir`` (a folder or a URI) into ``out`` (default
     ``default_out(exp_dir)``) and return the path of its report.md (report.html beside it: the
@@ -199,7 +207,9 @@ def write_report(
     (default each trial's last evaluation) and of the comparisons between settings;
     ``setting``: the k-step plots' setting (kstep.png our probe val_acc_k, kstep_ref.png the
     reference's val_ref_acc_k); ``measures``: the convention measures (``conventions.MEASURES``:
-    ours, the reference's, or both)."""
+    ours, the reference's, or both); ``evaluations``: where ``sketchsweep evaluate`` wrote
+    (default ``<EXP>-evaluate`` and EXP itself: analysis.evaluated.places). An evaluation set
+    of evaluate's (no metrics: it trained nothing) gets its own short report."""
     measures = conventions.check_measures(measures)
     exp_dir = str(exp_dir)
     log = _Log()
@@ -211,6 +221,10 @@ def write_report(
         warnings.simplefilter("always")
         results = load(exp_dir)
     log.notes += [f"loading: {w.message}" for w in caught if worth_noting(w)]
+    if results.metrics.empty and evaluated.set_record(exp_dir):
+        out = Path(out) if out is not None else default_out(exp_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        return evaluated.write_set_report(results, out, log)
     if results.metrics.empty:
         raise UserError(f"{exp_dir} has no metrics yet: wait for the first flush or check the path")
     settings = sorted(results.metrics["setting"].unique(), key=setting_rank)
@@ -289,7 +303,12 @@ def write_report(
                 first, out / "symbolicity.png", chance
             )
     _per_setting(results, sketches, out, log)
-    parts = (results, trials, left_out, out, log, table, comp, sym, sem, kstep_setting)
+    extra: list[str] = []
+    with log.step("evaluate's outputs"):
+        evaluated.clear(out)
+        ev = evaluated.load_evaluated(exp_dir, evaluations)
+        extra = evaluated.sections(ev, out, log.made, at)
+    parts = (results, trials, left_out, out, log, table, comp, sym, sem, kstep_setting, extra)
     md = _write_md(*parts)
     notes = len(log.notes)
     with log.step("report.html"):
@@ -348,7 +367,9 @@ def _measure_tables(df: pd.DataFrame, value_name: str) -> list[str]:
     return lines
 
 
-def _write_md(results, trials, left_out, out, log, table, comp, sym, sem, kstep_setting) -> Path:
+def _write_md(
+    results, trials, left_out, out, log, table, comp, sym, sem, kstep_setting, extra=()
+) -> Path:
     def img(name: str, caption: str) -> list[str]:
         return (
             [f"![{caption}]({name})", ""]
@@ -379,12 +400,14 @@ def _write_md(results, trials, left_out, out, log, table, comp, sym, sem, kstep_
     lines += img("symbolicity.png", "symbolicity")
     lines += ["## Semanticity (Table 2: Pearson r, feature vs word-vector class similarities)", ""]
     lines += _measure_tables(sem, "correlation")
+    lines += [CONVENTION_CI, ""] if not (sym.empty and sem.empty) else []
     tsne = [n for n in log.made if n.startswith("tsne_")]
     evol = [n for n in log.made if n.startswith("evolution_")]
     lines += ["## t-SNE of the features (Fig. 4)", ""]
     lines += [ln for n in tsne for ln in img(n, n[5:-4])] or ["_none drawn (see notes)_", ""]
     lines += ["## Evolution of the final canvases (Fig. 5)", ""]
     lines += [ln for n in evol for ln in img(n, n[10:-4])] or ["_none drawn (see notes)_", ""]
+    lines += extra  # what sketchsweep evaluate wrote: cross-play, newcomers, other data
     if log.notes:
         lines += ["## Notes", "", *(f"- {n}" for n in dict.fromkeys(log.notes)), ""]
     path = out / "report.md"
