@@ -13,10 +13,16 @@ from sketchsweep.evaluate import CROSS_MODES
 from trainables.errors import UserError
 
 HELP = "play trained pairs from their checkpoints: on any dataset, with each other, to a newcomer"
+DESCRIPTION = (
+    "Play trained pairs again from their checkpoints, greedy: on the fixed test games of their "
+    "own dataset or of another (--dataset), one trial's sender with another's receiver "
+    "(--cross), or a fresh receiver learning a sender's canvases (--newcomer). It writes beside "
+    "the experiment (EXPERIMENT_DIR-evaluate), never into it."
+)
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
-    q = subparsers.add_parser("evaluate", help=HELP, description=HELP)
+    q = subparsers.add_parser("evaluate", help=HELP, description=DESCRIPTION)
     q.add_argument(
         "experiment", metavar="EXPERIMENT_DIR", help="a sweep's or trial's folder, or its URI"
     )
