@@ -26,6 +26,7 @@ def check_stored_config(exp_dir: str, cfg: Any) -> None:
             old = json.loads(f.read())
     except FileNotFoundError:
         return
+    old.setdefault("searched", "")  # a config stored before searches: none
     if old != cfg.to_flat():
         changes = "; ".join(diff(old, cfg.to_flat()))
         raise UserError(

@@ -3,6 +3,8 @@ the k of the probes, the trial name, every column and its type, and every file n
 experiment. sketchsweep.storage writes through it and analysis.load reads through it; no
 torch or pyarrow import."""
 
+import hashlib
+import json
 import re
 
 SPLITS = ("seen", "unseen_instance", "unseen_class")
@@ -11,14 +13,28 @@ KSTEPS = (1, 3, 5, 7)
 """The k of the k-step probes (val_acc_k, val_ref_acc_k)."""
 
 
-def trial_name(setting: str, seed: int, gamma: float) -> str:
-    """A trial's name in every path and row: ``f"{setting}_s{seed}_g{gamma:g}"``."""
-    return f"{setting}_s{int(seed)}_g{float(gamma):g}"
+def trial_name(setting: str, seed: int, gamma: float, point: dict | None = None) -> str:
+    """A trial's name in every path and row: ``f"{setting}_s{seed}_g{gamma:g}"``, and for a
+    searched trial ``_p`` and the short hash of its ``point`` (``point_hash``)."""
+    name = f"{setting}_s{int(seed)}_g{float(gamma):g}"
+    return f"{name}_p{point_hash(point)}" if point else name
+
+
+def point_hash(point: dict) -> str:
+    """Six hex digits of the sha256 of a searched point ({field: value}) as sorted JSON."""
+    blob = json.dumps(point, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:6]
+
+
+def searched(flat: dict) -> tuple[str, ...]:
+    """The fields a search sampled in a flat config (its ``searched`` field), in order."""
+    return tuple(n for n in flat.get("searched", "").split(",") if n)
 
 
 def flat_trial_name(flat: dict) -> str:
     """The trial name of a flat config (``TrialConfig.to_flat()``, or Tune's copy of it)."""
-    return trial_name(flat["setting"], flat["seed"], flat["gamma"])
+    point = {k: flat[k] for k in searched(flat)}
+    return trial_name(flat["setting"], flat["seed"], flat["gamma"], point)
 
 
 METRIC_COLUMNS = (
@@ -64,6 +80,10 @@ the images are PNG bytes."""
 
 GAME_COLUMNS = tuple(c for c in GAME_TYPES if c not in KEY_TYPES)
 """What record.py fills in for each recorded game."""
+
+FIELD_TYPES = {int: "int64", float: "float64", str: "str", bool: "bool"}
+"""The column type of a searched config field (by the field's type): in a search, every row
+of metrics/, evals/ and games/ has a column per searched field after the key columns."""
 
 TYPES = ("str", "int64", "float64", "bool", "bytes", "list<bytes>", "list<str>",
          "list<list<float64>>")

@@ -333,6 +333,10 @@ class TrialConfig:
     """Run f_R's frozen trunk under bf16 autocast on CUDA (ours, engineering: faster, with
     bf16's rounding in the features and in the sender's gradient through them); [ref] and
     the default: float32. Float32 on CPU regardless."""
+    searched: str = _text("")
+    """The fields a search sampled for this trial, comma-separated ('' outside a search;
+    sketchsweep.search): their values name the trial (trainables.columns.trial_name) and are
+    columns of its metrics, evals and games rows."""
 
     @property
     def rules(self) -> Setting:
@@ -344,7 +348,15 @@ class TrialConfig:
         """The trial's name in every path and row (trainables.columns.trial_name)."""
         from trainables.columns import trial_name
 
-        return trial_name(self.game.setting, self.seed, self.game.gamma)
+        return trial_name(self.game.setting, self.seed, self.game.gamma, self.point)
+
+    @property
+    def point(self) -> dict[str, Any]:
+        """The searched fields and their values ({} outside a search)."""
+        from trainables.columns import searched
+
+        flat = self.to_flat()
+        return {k: flat[k] for k in searched(flat)}
 
     @property
     def steps(self) -> int:
@@ -374,7 +386,8 @@ def field_names() -> list[str]:
     return names
 
 
-def _field_type(name: str) -> type:
+def field_type(name: str) -> type:
+    """The type (int, float, str or bool) of flat field ``name``."""
     for cls in [TrialConfig, *_SECTIONS.values()]:
         for f in fields(cls):
             if f.name == name:
@@ -384,7 +397,7 @@ def _field_type(name: str) -> type:
 
 def coerce(name: str, value: Any) -> Any:
     """``value`` as the type of field ``name`` (strings from the command line too)."""
-    typ = _field_type(name)
+    typ = field_type(name)
     if typ is bool:
         if isinstance(value, str):
             if value.lower() in ("1", "true", "yes"):
@@ -502,6 +515,13 @@ def check(name: str, value: Any) -> None:
 
 
 def validate(cfg: TrialConfig) -> None:
-    """ConfigError naming the first field of ``cfg`` outside its domain."""
-    for name, value in cfg.to_flat().items():
+    """ConfigError naming the first field of ``cfg`` outside its domain, or a ``searched``
+    name that is no field."""
+    from trainables.columns import searched
+
+    flat = cfg.to_flat()
+    for name, value in flat.items():
         check(name, value)
+    unknown = [n for n in searched(flat) if n not in flat or n == "searched"]
+    if unknown:
+        raise ConfigError(f"searched: {unknown_fields(unknown)}")

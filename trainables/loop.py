@@ -24,7 +24,10 @@ from trainables.trainable import Trial, resolve_device
 class Sink(Protocol):
     """Where a trial's results go. A sink may also have ``progress(iteration, doing)``, told
     where the trial is (``doing``: 'testing' before the fixed test games, 'training' after
-    each training iteration) for a launcher's progress lines; it stores nothing."""
+    each training iteration) for a launcher's progress lines; it stores nothing. A sink whose
+    ``validation`` is a function (a search's, whose scheduler may stop the trial at any
+    validation) is handed the rows up to each validation point, then
+    ``validation(iteration, row)``: the trial may end there with every row stored."""
 
     def start(self, iteration: int, config: dict) -> None: ...
     def metrics(self, rows: list[dict]) -> None: ...
@@ -40,6 +43,7 @@ def _ident(cfg: TrialConfig) -> dict[str, Any]:
         "setting": cfg.game.setting,
         "seed": cfg.seed,
         "gamma": cfg.game.gamma,
+        **cfg.point,  # a searched trial's sampled values: columns of its rows
     }
 
 
@@ -63,6 +67,7 @@ def run_trial(
     games = {s: test_games(trial.ds, s, num_choices=m) for s in SPLITS}
     ident = _ident(cfg)
     progress = getattr(sink, "progress", None) or _no_progress
+    validation = getattr(sink, "validation", None)
     last: dict[str, float] = {}
     if trial.iteration == 0:
         progress(0, "testing")
@@ -73,7 +78,8 @@ def run_trial(
             row = dict.fromkeys(METRIC_COLUMNS, math.nan)
             row.update(trial.train_step())
             i = trial.iteration
-            if i % cfg.val_every == 0 or i == cfg.optim.iterations:
+            validated = i % cfg.val_every == 0 or i == cfg.optim.iterations
+            if validated:
                 row.update(trial.validate())
             buffer.append({**ident, "iteration": i, **row})
             last.update({k: v for k, v in row.items() if not math.isnan(v)})
@@ -84,6 +90,10 @@ def run_trial(
                 sink.metrics(buffer)
                 buffer = []
                 sink.checkpoint(trial.state_bytes(), i, {"iteration": i, **last})
+            if validated and validation is not None:
+                sink.metrics(buffer)
+                buffer = []
+                validation(i, {**ident, "iteration": i, **row})
             progress(i, "training")
     finally:
         if buffer:  # keep the rows up to a failure

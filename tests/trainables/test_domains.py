@@ -72,7 +72,7 @@ def test_every_flat_field_declares_its_domain():
 
 @pytest.mark.parametrize("name", FLAT)
 def test_the_domain_fits_the_field_type(name):
-    typ, d = config._field_type(name), config.domain(name)
+    typ, d = config.field_type(name), config.domain(name)
     if isinstance(d, Range):
         assert typ in (int, float) and d.integer == (typ is int), (name, d)
     elif isinstance(d, OneOf):
