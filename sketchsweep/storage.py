@@ -39,6 +39,18 @@ def _schema(types: dict[str, str]) -> pa.Schema:
     return pa.schema([(name, _ARROW[t]) for name, t in types.items()])
 
 
+def with_point(schema: pa.Schema, point: dict[str, Any]) -> pa.Schema:
+    """``schema`` with a column per searched field of ``point`` after the key columns, typed
+    as the field (``columns.FIELD_TYPES``)."""
+    from trainables.config import field_type
+
+    at = len(columns.KEY_TYPES)
+    for i, name in enumerate(point):
+        kind = _ARROW[columns.FIELD_TYPES[field_type(name)]]
+        schema = schema.insert(at + i, pa.field(name, kind))
+    return schema
+
+
 METRICS_SCHEMA = _schema(columns.METRIC_TYPES)
 EVALS_SCHEMA = _schema(columns.EVAL_TYPES)
 GAMES_SCHEMA = _schema(columns.GAME_TYPES)
@@ -88,6 +100,8 @@ def _table(rows: list[dict[str, Any]], schema: pa.Schema, keys: dict[str, Any]) 
             vals = [math.nan if v is None else float(v) for v in vals]
         elif pa.types.is_integer(f.type):
             vals = [int(v) for v in vals]
+        elif pa.types.is_boolean(f.type):
+            vals = [bool(v) for v in vals]
         else:
             vals = [str(v) for v in vals]
         cols[f.name] = pa.array(vals, type=f.type)
@@ -120,6 +134,7 @@ class ParquetSink:
         self.trial = trial
         self.fs, self.root = resolve(exp_dir)
         self.keys: dict[str, Any] = {"trial": trial}
+        self.schemas = {"metrics": METRICS_SCHEMA, "evals": EVALS_SCHEMA, "games": GAMES_SCHEMA}
         self._warned: set[str] = set()
 
     def _path(self, *parts: str) -> str:
@@ -128,11 +143,18 @@ class ParquetSink:
     def start(self, iteration: int, config: dict[str, Any]) -> None:
         """Drop this trial's results after ``iteration`` (a crash after the last checkpoint) and
         write its config, so every (trial, iteration) row stays unique after a resume."""
+        point = {k: config[k] for k in columns.searched(config)}
         self.keys = {
             "trial": self.trial,
             "setting": config.get("setting"),
             "seed": config.get("seed"),
             "gamma": config.get("gamma"),
+            **point,
+        }
+        self.schemas = {
+            "metrics": with_point(METRICS_SCHEMA, point),
+            "evals": with_point(EVALS_SCHEMA, point),
+            "games": with_point(GAMES_SCHEMA, point),
         }
         self._truncate_metrics(iteration)
         for folder in ("evals", "games"):
@@ -192,15 +214,17 @@ class ParquetSink:
     def metrics(self, rows: list[dict[str, Any]]) -> None:
         """One part ``metrics/<trial>__<first>-<last>.parquet`` for these consecutive iterations."""
         if rows:
-            self._check_columns(rows, METRICS_SCHEMA)
-            self._write_metrics(_table(rows, METRICS_SCHEMA, self.keys))
+            schema = self.schemas["metrics"]
+            self._check_columns(rows, schema)
+            self._write_metrics(_table(rows, schema, self.keys))
 
     def evals(self, rows: list[dict[str, Any]]) -> None:
         """One part ``evals/<trial>__<iteration>.parquet`` per evaluation point in ``rows``."""
-        self._check_columns(rows, EVALS_SCHEMA)
+        schema = self.schemas["evals"]
+        self._check_columns(rows, schema)
         for it in sorted({int(r["iteration"]) for r in rows}):
             part = [r for r in rows if int(r["iteration"]) == it]
-            data = _parquet_bytes(_table(part, EVALS_SCHEMA, self.keys))
+            data = _parquet_bytes(_table(part, schema, self.keys))
             write_atomic(self._path("evals", columns.point_part(self.trial, it)), data, fs=self.fs)
 
     def canvases(self, iteration: int, arrays: dict[str, np.ndarray]) -> None:
@@ -214,8 +238,9 @@ class ParquetSink:
         """``games/<trial>__<iteration>.parquet``: the recorded games of that evaluation point."""
         if not rows:
             return
-        self._check_columns(rows, GAMES_SCHEMA)
-        table = pa.Table.from_pylist([{**self.keys, **r} for r in rows], schema=GAMES_SCHEMA)
+        schema = self.schemas["games"]
+        self._check_columns(rows, schema)
+        table = pa.Table.from_pylist([{**self.keys, **r} for r in rows], schema=schema)
         path = self._path("games", columns.point_part(self.trial, iteration))
         write_atomic(path, _parquet_bytes(table), fs=self.fs)
 
@@ -296,8 +321,9 @@ def first_unreadable(exp_dir: str, trial: str) -> int | None:
 
 def read_parts(exp_dir: str, kind: str = "metrics", trial: str | None = None) -> pa.Table:
     """All readable ``kind`` ('metrics', 'evals' or 'games') parts under ``exp_dir`` (a folder
-    or a URI) as one table of the layout's schema; unreadable parts are skipped with a warning,
-    parts that vanish between listing and reading silently, and columns a part lacks are null.
+    or a URI) as one table of the layout's schema, then a search's columns of searched fields
+    (``with_point``); unreadable parts are skipped with a warning, parts that vanish between
+    listing and reading silently, and columns a part lacks are null.
 
     Every finished ``*.parquet`` is read (temporaries start with a dot); with ``trial``, only
     that trial's (``<trial>__...``)."""
@@ -312,16 +338,22 @@ def read_parts(exp_dir: str, kind: str = "metrics", trial: str | None = None) ->
         table = _read_table(fs, join(root, kind, name))
         if table is not None:
             tables.append(_conform(table, schema))
-    return pa.concat_tables(tables) if tables else schema.empty_table()
+    if not tables:
+        return schema.empty_table()
+    return pa.concat_tables(tables, promote_options="default")
 
 
 def _conform(table: pa.Table, schema: pa.Schema) -> pa.Table:
-    """``table`` with exactly ``schema``'s columns: missing ones null, extra ones dropped."""
+    """``table`` with ``schema``'s columns (missing ones null) and, after the key columns as
+    ``with_point`` puts them, the searched fields' columns it has beyond them."""
+    point = [f for f in table.schema if f.name not in schema.names]
+    at = len(columns.KEY_TYPES)
+    target = pa.schema([*list(schema)[:at], *point, *list(schema)[at:]])
     cols = [
         table[f.name].cast(f.type) if f.name in table.column_names else pa.nulls(len(table), f.type)
-        for f in schema
+        for f in target
     ]
-    return pa.Table.from_arrays(cols, schema=schema)
+    return pa.Table.from_arrays(cols, schema=target)
 
 
 def part_names(exp_dir: str, kind: str = "metrics") -> list[str]:
