@@ -5,7 +5,9 @@ trials each get their own line). For a probe or a handful of runs that differ in
 where ``analyze``'s mean ± SD over seeds would mix what should stay apart. It writes one
 figure per value (validation accuracy, steps, the first step's pi_R(wait)) and a markdown
 table: the test games at each trial's last evaluation point, its best validation accuracy
-and where, the mean of its last five, and its last pi_R(wait) at step 1.
+and where, the mean of its last five, and its last pi_R(wait) at step 1. A search's trials
+are named by their point and seed and listed point by point; one its scheduler stopped early
+says so.
 """
 
 from __future__ import annotations
@@ -37,8 +39,14 @@ def runs(folders: Sequence[str]) -> tuple[pd.DataFrame, pd.DataFrame]:
             raise UserError(f"{folder} has no metrics yet: pass a folder a trial has written to")
         several = r.metrics["trial"].nunique() > 1
         name = Path(str(folder).rstrip("/")).name
+        stopped_at = {t: mark.get("iteration") for t, mark in r.stopped.items()}
         for frame, out in ((r.metrics, metrics), (r.evals, evals)):
-            out.append(frame.assign(run=name + ("/" + frame["trial"] if several else "")))
+            trial = frame["trial"]
+            if r.points:  # load folded the point into the setting
+                trial = frame["setting"] + " s" + frame["seed"].astype(str)
+            run = name + ("/" + trial if several else "")
+            stopped = frame["trial"].map(stopped_at)
+            out.append(frame.assign(run=run, stopped=stopped).sort_values("run", kind="stable"))
     return pd.concat(metrics, ignore_index=True), pd.concat(evals, ignore_index=True)
 
 
@@ -50,6 +58,7 @@ def summary(metrics: pd.DataFrame, evals: pd.DataFrame) -> pd.DataFrame:
     for label, m in metrics.groupby("run", sort=False):
         v = m.dropna(subset=["val_acc"]).sort_values("iteration")
         row: dict[str, Any] = {"run": label, "iteration": int(m["iteration"].max())}
+        row["stopped"] = m["stopped"].notna().any() if "stopped" in m else False
         e = evals[evals["run"] == label]
         at = int(e["iteration"].max()) if not e.empty else math.nan
         row["tested_at"] = at
@@ -72,7 +81,7 @@ def to_markdown(table: pd.DataFrame) -> str:
             f"last {LAST} val", "pi_R(wait) step 1"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in table.itertuples():
-        cells = [r.run, str(r.iteration)]
+        cells = [r.run, f"{r.iteration}{' (stopped early)' if r.stopped else ''}"]
         for s in SPLITS:
             acc, steps = getattr(r, f"{s}_acc"), getattr(r, f"{s}_steps")
             cells.append("–" if math.isnan(acc) else f"{100 * acc:.2f} ({steps:.2f}) @{r.tested_at}")

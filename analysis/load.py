@@ -4,6 +4,10 @@ The folder is a local path or a URI (``s3://bucket/prefix/NAME``, ``gs://...``):
 read through sketchsweep.storage's pyarrow filesystem, the launcher's own reader. A part file that cannot be read (truncated, being written) is skipped with a warning naming it; one
 that vanishes between listing and reading is skipped silently. Nothing is deduplicated:
 ``check_rows`` reports duplicate and missing iterations so that a writer's bug stays visible.
+
+A search's rows carry its sampled fields as columns (docs/layout.md); ``load`` folds them into
+``setting`` (``complete [lr=0.0003, batch_size=32]``), so that every table and figure groups
+a point's seeds as it groups a setting's.
 """
 
 from __future__ import annotations
@@ -50,6 +54,11 @@ class Results:
     metrics: pd.DataFrame
     evals: pd.DataFrame
     configs: dict[str, dict[str, Any]] = field(default_factory=dict)
+    points: list[str] = field(default_factory=list)
+    """A search's sampled fields (columns of its rows), folded into ``setting``; [] else."""
+    stopped: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Trials a search's scheduler stopped early -> their mark (``stopped/<trial>.json``:
+    ``iteration``, their last rows, and the metric then)."""
     fs: pafs.FileSystem = field(default_factory=pafs.LocalFileSystem, repr=False)
     """The filesystem of ``root``."""
     root: str = ""
@@ -182,7 +191,32 @@ def load(path: str | Path) -> Results:
             stacklevel=2,
         )
     configs = _read_configs(fs, join(root, "configs"))
-    return Results(path=path, metrics=metrics, evals=evals, configs=configs, fs=fs, root=root)
+    points = [c for c in metrics.columns if c not in METRICS_COLUMNS]
+    return Results(
+        path=path,
+        metrics=fold_points(metrics, points),
+        evals=fold_points(evals, points),
+        configs=configs,
+        points=points,
+        stopped=_read_configs(fs, join(root, "stopped")),
+        fs=fs,
+        root=root,
+    )
+
+
+def fold_points(df: pd.DataFrame, points: list[str]) -> pd.DataFrame:
+    """``df`` with each row's searched ``points`` columns in its setting:
+    ``complete [lr=0.0003, batch_size=32]`` (floats to 3 significant digits)."""
+    points = [p for p in points if p in df]
+    if not points or df.empty:
+        return df
+
+    def show(v: Any) -> str:
+        return f"{v:.3g}" if isinstance(v, float) else str(v)
+
+    values = zip(*(df[p] for p in points))
+    label = [", ".join(f"{p}={show(v)}" for p, v in zip(points, vs)) for vs in values]
+    return df.assign(setting=[f"{s} [{x}]" for s, x in zip(df["setting"], label)])
 
 
 def check_rows(metrics: pd.DataFrame) -> pd.DataFrame:
