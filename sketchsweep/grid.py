@@ -12,7 +12,10 @@ overrides: {iterations: 3000}   # any flat TrialConfig field but setting, seed, 
 resources: {cpu: 1, gpu: 0}     # per trial; threads defaults to the cpu count
 max_failures: 1        # retries of a failed trial (from its last checkpoint)
 loggers: [tensorboard] # opt-in loggers beside the Parquet results (sketchsweep.loggers)
+search: {...}          # optional: distributions over config fields, crossed with the above
 ```
+
+With ``search:`` (sketchsweep.search) each sampled point runs once per setting x seed x gamma.
 """
 
 from __future__ import annotations
@@ -22,10 +25,11 @@ import math
 import os
 import re
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
+from trainables.columns import flat_trial_name
 from trainables.config import (
     SETTING_TABLE,
     TrialConfig,
@@ -38,6 +42,9 @@ from trainables.config import (
 from trainables.errors import UserError
 from trainables.mirror import is_uri
 
+if TYPE_CHECKING:
+    from sketchsweep.search import Search
+
 BUNDLED_DATASETS = ("emoji40",)
 _AXES = ("setting", "seed", "gamma", "dataset")
 _DEFAULTS: dict[str, Any] = {
@@ -49,6 +56,7 @@ _DEFAULTS: dict[str, Any] = {
     "resources": {"cpu": 1, "gpu": 0},
     "max_failures": 1,
     "loggers": [],
+    "search": None,
 }
 _REQUIRED = ("name", "settings", "seeds")
 ALLOWED = (*_REQUIRED, *_DEFAULTS)
@@ -82,6 +90,9 @@ class Grid:
     """Retries of a failed trial from its last checkpoint."""
     loggers: tuple[str, ...] = ()
     """Opt-in loggers (sketchsweep.loggers.LOGGERS); not part of what defines the trials."""
+    search: Search | None = None
+    """Distributions over config fields (sketchsweep.search), each point crossed with the
+    settings x seeds x gammas; None: the grid alone."""
     path: str = field(default="", compare=False)
     """The file this grid was read from (for messages)."""
 
@@ -93,7 +104,8 @@ class Grid:
         return os.path.abspath(os.path.expanduser(self.dataset))
 
     def trials(self) -> list[TrialConfig]:
-        """One config per setting x seed x gamma, in that order."""
+        """One config per setting x seed x gamma, in that order (in a search: before a point
+        is drawn, each field of the space at its preset or override value)."""
         over = dict(self.overrides)
         over.setdefault("threads", max(1, int(self.resources["cpu"])))
         return [
@@ -105,8 +117,21 @@ class Grid:
             for g in self.gammas
         ]
 
+    def sender_trials(self) -> list[TrialConfig]:
+        """One trial per sender a launch pretrains: ``trials()``, and in a search each with
+        every combination of the drawn fields that decide the sender, those fields its
+        ``searched`` (so it is named as ``sender_name`` names its searched trials')."""
+        if self.search is None:
+            return self.trials()
+        from trainables.pretrain import KEY_FIELDS, LATER_KEY_FIELDS
+
+        points = self.search.sender_points((*KEY_FIELDS, *LATER_KEY_FIELDS))
+        flats = [{**c.to_flat(), **p, "searched": ",".join(p)} for c in self.trials() for p in points]
+        return [make_config("paper", **f) for f in flats]
+
     def normalised(self) -> dict[str, Any]:
         """What defines the experiment's trials, as JSON-able values (stored as grid.json)."""
+        search = {"search": self.search.normalised()} if self.search else {}
         return {
             "name": self.name,
             "settings": list(self.settings),
@@ -117,6 +142,7 @@ class Grid:
             "overrides": dict(sorted(self.overrides.items())),
             "resources": dict(sorted(self.resources.items())),
             "max_failures": self.max_failures,
+            **search,
         }
 
 
@@ -207,6 +233,7 @@ def parse(raw: Any, path: str = "<grid>") -> Grid:
         resources=resources,
         max_failures=mf,
         loggers=_loggers(g["loggers"], path),
+        search=_search(g["search"], g["preset"], overrides, path),
         path=path,
     )
     try:
@@ -222,6 +249,16 @@ def parse(raw: Any, path: str = "<grid>") -> Grid:
     if dupes:
         raise bad(f"gammas: trial names collide ({', '.join(dupes)}): use distinct gammas")
     return grid
+
+
+def sender_name(cfg: TrialConfig) -> str:
+    """The name of the trial of ``Grid.sender_trials`` whose sender ``cfg`` gets: its own, or
+    for a searched trial its cross's with only the drawn fields that decide the sender."""
+    from trainables.pretrain import KEY_FIELDS, LATER_KEY_FIELDS
+
+    flat = cfg.to_flat()
+    drawn = [n for n in cfg.point if n in (*KEY_FIELDS, *LATER_KEY_FIELDS)]
+    return flat_trial_name({**flat, "searched": ",".join(drawn)})
 
 
 def check_batch(cfg: TrialConfig) -> None:
@@ -249,6 +286,28 @@ def _list_of(v: Any, key: str, path: str) -> list[Any]:
     return v
 
 
+def _search(v: Any, preset: str, overrides: dict[str, Any], path: str) -> Search | None:
+    """The grid's search block, every value its space can draw checked as an override."""
+    if v is None:
+        return None
+    from sketchsweep import search
+
+    space = v.get("space") if isinstance(v, dict) else None
+    both = [k for k in space if k in overrides] if isinstance(space, dict) else []
+    if both:
+        raise GridError(f"{path}: search: space: {both[0]} is also in overrides: keep one")
+
+    def check_value(name: str, value: Any) -> None:
+        check_batch(make_config(preset, **{**overrides, name: value}))
+
+    from trainables.pretrain import KEY_FIELDS, LATER_KEY_FIELDS
+
+    try:
+        return search.parse(v, check_value, (*KEY_FIELDS, *LATER_KEY_FIELDS))
+    except UserError as e:
+        raise GridError(f"{path}: {e}") from None
+
+
 def _loggers(v: Any, path: str) -> tuple[str, ...]:
     from sketchsweep.loggers import LOGGERS
 
@@ -271,8 +330,8 @@ def _overrides(v: Any, path: str) -> dict[str, Any]:
     known = set(field_names())
     out = {}
     for k, x in v.items():
-        if k in _AXES:
-            axis = "dataset" if k == "dataset" else f"{k}s"
+        if k in _AXES or k == "searched":
+            axis = {"dataset": "dataset", "searched": "search"}.get(k, f"{k}s")
             raise GridError(f"{path}: overrides: {k} is set by the grid key {axis!r}, not here")
         if k not in known:
             raise GridError(f"{path}: overrides: {unknown_fields([k], list(known - set(_AXES)))}")

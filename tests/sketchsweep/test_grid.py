@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import pytest
 import yaml
+from sketchsweep_fakes import TINY
 
 from sketchsweep.cli import main
 from sketchsweep.grid import ALLOWED, diff, load, parse
@@ -118,6 +120,102 @@ BAD = [
     ({"resources": {"tpu": 1}}, "resources: unknown key(s) tpu: allowed keys are cpu, gpu"),
     ({"max_failures": "many"}, "max_failures must be an integer"),
 ]
+
+
+SPACE = {"num_samples": 2, "scheduler": "asha", "metric": "val_acc"}
+SEARCH_BAD = [
+    ({"space": {"lr": {"gaussian": [0, 1]}}},
+     "search: space: lr: unknown distribution 'gaussian': use one of choice, uniform, "
+     "loguniform, randint, quniform"),
+    ({"space": {"sender_lrr": {"uniform": [0.1, 0.2]}}},
+     "search: space: unknown config field 'sender_lrr' (did you mean 'sender_lr'?)"),
+    ({"space": {"seed": {"choice": [1, 2]}}},
+     "search: space: seed is set by the grid key 'seeds' (crossed with every point)"),
+    ({"space": {"wait_bias": {"uniform": [0, -4]}}},
+     "search: space: wait_bias uniform: bounds in the wrong order (0 >= -4)"),
+    ({"space": {"lr": {"loguniform": [0, "1e-3"]}}},
+     "search: space: lr loguniform: bounds must be > 0, got 0"),
+    ({"space": {"sender_decay": {"loguniform": [0.5, 5]}}},
+     "search: space: sender_decay {loguniform: [0.5, 5]} can draw 5: sender_decay: 5.0 is "
+     "outside its domain: a number in (0, 1]"),
+    ({"space": {"batch_size": {"choice": [4, 16]}}},
+     "search: space: batch_size {choice: [4, 16]} can draw 16: batch_size 16 is larger than "
+     "the seen split"),
+    ({"space": {"batch_size": {"uniform": [2, 6]}}},
+     "search: space: batch_size is an integer: use randint, quniform or choice"),
+    ({"space": {"strokes_per_step": {"quniform": [1, 3, 1]}}},
+     "search: space: strokes_per_step decides the pretrained sender, pretrained before the "
+     "trials: draw it with choice or randint"),
+    ({"space": {"train_classes": {"choice": [2, 3]}}},
+     "search: space: train_classes is a data field, one for the whole grid: set it in overrides"),
+    ({"space": {"lr": {"uniform": [0.1, 0.2]}}, "metric": None},
+     "search: scheduler asha needs a metric to rank trials by, e.g. metric: val_acc"),
+    ({"space": {"lr": {"uniform": [0.1, 0.2]}}, "metric": "val_accuracy"},
+     "search: metric 'val_accuracy' is not a metrics column: use one of train_acc"),
+    ({"space": {"lr": {"uniform": [0.1, 0.2]}}, "scheduler": "hyperband"},
+     "search: unknown scheduler 'hyperband': use one of asha, median, none"),
+    ({"space": {"lr": {"uniform": [0.1, 0.2]}}, "algorithm": "bayesopt"},
+     "search: unknown algorithm 'bayesopt': use one of random, optuna, hyperopt"),
+    ({"space": {"scale_logits": {"choice": [True, False]}}, "num_samples": 3},
+     "search: num_samples 3 is more than the 2 points of its space"),
+    ({"space": {"lr": {"uniform": [0.1, 0.2]}}, "samples": 3},
+     "search: unknown key(s) samples: allowed keys are space, num_samples"),
+]
+
+
+@pytest.mark.parametrize("search,message", SEARCH_BAD, ids=[m[8:40] for _, m in SEARCH_BAD])
+def test_bad_search_is_one_line_exit_2_and_writes_nothing(
+    write_grid, tmp_path, capsys, search, message
+):
+    over = {k: v for k, v in TINY.items() if k not in search["space"]}
+    path = write_grid(overrides=over, search={**SPACE, **search})
+    assert main(["launch", str(path), "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {path}: ") and err.count("\n") == 1, err
+    assert message in err, err
+    assert not (tmp_path / "results").exists()
+
+
+@pytest.mark.parametrize("algorithm", ["optuna", "hyperopt"])
+def test_an_algorithm_whose_package_is_missing_names_the_extra(
+    write_grid, capsys, monkeypatch, algorithm
+):
+    monkeypatch.setitem(sys.modules, algorithm, None)  # import fails
+    path = write_grid(search={**SPACE, "space": {"lr": {"uniform": [0.1, 0.2]}},
+                              "algorithm": algorithm})
+    assert main(["launch", str(path), "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"error: {path}: search: algorithm {algorithm} needs the {algorithm} package: "
+        f'pip install -e ".[{algorithm}]" (or pip install {algorithm})\n'
+    )
+
+
+def test_a_space_over_an_override_or_the_search_field_is_refused(write_grid, capsys):
+    for keys, message in [
+        (dict(overrides={**TINY, "lr": 0.001}, search={**SPACE, "space": {"lr": {"uniform": [0.1, 0.2]}}}),
+         "search: space: lr is also in overrides: keep one"),
+        (dict(overrides={**TINY, "searched": "lr"}),
+         "overrides: searched is set by the grid key 'search', not here"),
+    ]:
+        assert main(["launch", str(write_grid(**keys)), "--dry-run"]) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1, err
+
+
+def test_a_search_becomes_its_block_and_is_part_of_the_grid():
+    grid = parse({"name": "n", "settings": ["complete"], "seeds": [0, 1], "search": {
+        "space": {"lr": {"loguniform": ["1e-4", "1e-3"]}, "batch_size": {"quniform": [32, 64, 32]},
+                  "scale_logits": {"choice": [True, False]}, "feature_dropout": {"uniform": [0, 1]}},
+        "num_samples": 3, "algorithm": "random", "metric": "escape"}})
+    s = grid.search
+    assert s.searched == "lr,batch_size,scale_logits,feature_dropout"
+    assert [d.values() for d in s.space.values()] == [[1e-4, 1e-3], [32, 64], [True, False], [0, 1]]
+    assert (s.scheduler, s.mode, s.reduction_factor, s.grace_period) == ("none", "max", 3, None)
+    assert grid.normalised()["search"]["space"]["lr"] == {"loguniform": [1e-4, 1e-3]}
+    assert len(grid.trials()) == 2  # the crosses: setting x seed x gamma
+    without = parse({"name": "n", "settings": ["complete"], "seeds": [0, 1]})
+    assert diff(without.normalised(), grid.normalised())[0].startswith("search: (unset) -> ")
 
 
 @pytest.mark.parametrize("keys,message", BAD, ids=[m[:30] for _, m in BAD])
