@@ -39,24 +39,29 @@ from sketchsweep.checks import (  # noqa: F401 (check_storage: also sketchsweep.
     cluster_resources,
     local_resources,
 )
-from sketchsweep.grid import Grid, GridError, load
+from sketchsweep.grid import Grid, GridError, load, sender_name
 from sketchsweep.loggers import TUNE_LOGGERS, LoggedSink, check_loggers, tune_callbacks
 from sketchsweep.progress import Heartbeat, resume_command, say, summarise
 from sketchsweep.runner import run_stored
+from sketchsweep.search import escape
 from sketchsweep.storage import (
     KEEP_CHECKPOINTS,
     ParquetSink,
     join,
+    read_parts,
     resolve,
 )
-from trainables.columns import flat_trial_name
+from trainables.columns import METRIC_COLUMNS, flat_trial_name
 from trainables.errors import UserError
 from trainables.files import write_atomic
 from trainables.mirror import is_uri
 
-# Tune's own files stay small: no CSV/JSON/TensorBoard loggers (our Parquet has every row).
+# Tune's own files stay small: no CSV/TensorBoard loggers, and its result.json only of the
+# reports with metrics (tuning.ResultFile): our Parquet has every row. A search's progress
+# reports carry no metric, which Tune's strict check would refuse (search.py checks the name).
 TUNE_ENV = {
     "TUNE_DISABLE_AUTO_CALLBACK_LOGGERS": "1",
+    "TUNE_DISABLE_STRICT_METRIC_CHECKING": "1",
     "RAY_AIR_NEW_OUTPUT": "0",
     # Tune snapshots its state at every num_to_keep checkpoints of a trial, by design here.
     "TUNE_WARN_EXCESSIVE_EXPERIMENT_CHECKPOINT_SYNC_THRESHOLD_S": "0",
@@ -132,12 +137,13 @@ def _launch(
         init_ray(address, tmp)
         check_resources(grid.resources, cluster_resources())
         warn_local_storage(storage)
-        senders, sender_of = pretrain(trials)
+        senders, sender_of = pretrain(grid.sender_trials())
         record_grid(exp_dir, grid, grid_path)
         hb.doing("starting Tune", tell=False)
         results = run_tuner(grid, trials, storage, exp_dir, senders, sender_of, _run_trial)
         hb.stop()  # the summary is the last thing said
-        return summarise(results, resume_command(grid_path, address, storage_arg))
+        total = len(trials) * (grid.search.num_samples if grid.search else 1)
+        return summarise(results, resume_command(grid_path, address, storage_arg), total)
     finally:
         ray.shutdown()
         for k, v in saved_env.items():
@@ -183,17 +189,36 @@ def dry_run_resources(grid: Grid, trials: list, address: str | None) -> int:
 
 
 def print_trials(grid: Grid, trials: list) -> None:
+    """The trials a launch runs (of a search: its points, as its random searcher draws them,
+    or, for a searcher that draws from results, each point's trials to come)."""
     res = grid.resources
+    flats = [c.to_flat() for c in trials]
+    if grid.search is not None:
+        from sketchsweep.tuning import dry_points
+
+        flats = dry_points(grid.search, trials)
+    s = grid.search
+    what = "" if s is None else f" ({s.num_samples} points of a {s.algorithm} search)"
     print(
-        f"{grid.name}: {len(trials)} trials, preset {grid.preset}, dataset {grid.dataset}, "
-        f"each {res['cpu']:g} cpu + {res['gpu']:g} gpu"
+        f"{grid.name}: {len(flats)} trials{what}, preset {grid.preset}, dataset "
+        f"{grid.dataset}, each {res['cpu']:g} cpu + {res['gpu']:g} gpu"
     )
-    print(f"  {'trial':<28} {'setting':<13} {'seed':>4} {'gamma':>6} {'iterations':>10}")
-    for c in trials:
+    point = "" if s is None else " " + " ".join(f"{k:>10}" for k in s.space)
+    print(f"  {'trial':<28} {'setting':<13} {'seed':>4} {'gamma':>6} {'iterations':>10}{point}")
+    for f in flats:
+        name = flat_trial_name(f) if s is None or f.get("searched") else "(drawn as results come)"
+        values = "" if s is None else " " + " ".join(f"{_cell(f, k):>10}" for k in s.space)
         print(
-            f"  {c.name:<28} {c.game.setting:<13} {c.seed:>4} {c.game.gamma:>6g} "
-            f"{c.optim.iterations:>10}"
+            f"  {name:<28} {f['setting']:<13} {f['seed']:>4} {f['gamma']:>6g} "
+            f"{f['iterations']:>10}{values}"
         )
+
+
+def _cell(flat: dict, key: str) -> str:
+    if not flat.get("searched"):
+        return "?"
+    v = flat[key]
+    return f"{v:.3g}" if isinstance(v, float) else str(v)
 
 
 def record_grid(exp_dir: str, grid: Grid, grid_path: str) -> None:
@@ -332,13 +357,22 @@ class TuneSink(ParquetSink):
     doing: str | None = None
     told = -math.inf
 
-    def __init__(self, exp_dir: str, trial: str, every_row: bool = False) -> None:
+    def __init__(
+        self, exp_dir: str, trial: str, every_row: bool = False, search: bool = False
+    ) -> None:
         super().__init__(exp_dir, trial)
         self.every_row, self.pending = every_row, []
+        self.row: dict[str, Any] = {}  # the last metrics row handed over
+        self.best = -math.inf  # the best val_acc so far (the search's escape)
+        # A search's scheduler ranks each validation: the loop reports them (Sink).
+        self.validation = self._validation if search else None
 
     def start(self, iteration: int, config: dict[str, Any]) -> None:
         self.start_iteration, self.pending = iteration, []
         super().start(iteration, config)
+        if self.validation is not None:  # the rows before a resume, as the trial saw them
+            val = read_parts(self.exp_dir, trial=self.trial)["val_acc"].to_pylist()
+            self.best = max([v for v in val if v is not None and v == v], default=-math.inf)
         self.progress(iteration, "starting")
 
     def progress(self, iteration: int, doing: str) -> None:
@@ -357,6 +391,29 @@ class TuneSink(ParquetSink):
         super().metrics(rows)
         if self.every_row:
             self.pending += rows
+        for r in rows:
+            val = r.get("val_acc", math.nan)
+            self.best = max(self.best, val) if val == val else self.best
+        self.row = rows[-1] if rows else self.row
+
+    def _measured(self, iteration: int) -> dict[str, Any]:
+        """A search's report of ``iteration``: the metrics measured then (and the escape score
+        where validated), so that a scheduler sees each validation once."""
+        row = _finite(self.row) if self.row.get("iteration") == iteration else {}
+        if "val_acc" in row:
+            row["escape"] = escape(self.best)
+        return row
+
+    def _validation(self, iteration: int, row: dict[str, Any]) -> None:
+        """Report a validation to the search's scheduler, unless the checkpoint at this
+        iteration has (every row up to it is stored: a stop here loses none)."""
+        from ray import tune
+
+        if self.reported.get("iteration") == iteration:
+            return
+        self.told = time.monotonic()
+        report = {**self._measured(iteration), "start_iteration": self.start_iteration}
+        tune.report({**report, "iteration": iteration})
 
     def checkpoint(self, state: bytes, iteration: int, last: dict[str, Any]) -> None:
         from ray import tune
@@ -365,6 +422,9 @@ class TuneSink(ParquetSink):
         for row in rows:
             tune.report(_finite(row))
         metrics = _scalars(last)
+        if self.validation is not None:  # no metric of an earlier iteration again
+            metrics = {k: v for k, v in metrics.items() if k not in METRIC_COLUMNS}
+            metrics.update(self._measured(iteration))
         metrics["iteration"] = iteration
         metrics["start_iteration"] = self.start_iteration
         self.reported = metrics
@@ -378,10 +438,15 @@ class TuneSink(ParquetSink):
 
 
 class _LoggedSink(LoggedSink):
-    """LoggedSink that hands the trial's progress on to its sink (a TuneSink)."""
+    """LoggedSink that hands the trial's progress, and a search's validations, on to its
+    sink (a TuneSink)."""
 
     def progress(self, iteration: int, doing: str) -> None:
         self.sink.progress(iteration, doing)
+
+    @property
+    def validation(self) -> Callable | None:
+        return self.sink.validation
 
 
 def train_trial(
@@ -402,10 +467,12 @@ def train_trial(
     cfg = from_flat(config["trial"])
     torch.set_num_threads(cfg.threads)
     name = cfg.name
-    sink = TuneSink(exp_dir, name, every_row=any(x in TUNE_LOGGERS for x in loggers))
+    every_row = any(x in TUNE_LOGGERS for x in loggers)
+    sink = TuneSink(exp_dir, name, every_row=every_row, search="point" in config)
     logged = _LoggedSink(sink, loggers, join(exp_dir, name))
     try:
-        summary = run_stored(cfg, exp_dir, logged, senders[sender_of[name]], run_trial)
+        sender = senders[sender_of[sender_name(cfg)]]
+        summary = run_stored(cfg, exp_dir, logged, sender, run_trial)
     finally:
         logged.close()
     tune.report({**sink.reported, **_scalars(summary or {})})
@@ -431,6 +498,42 @@ def _quiet_tune():
             lg.removeFilter(quiet)
 
 
+def _tuner(grid: Grid, trials: list, storage: str, exp_dir: str, trainable: Any) -> Any:
+    """A new Tuner of the grid: its trials, or its search's (tuning.tune_setup)."""
+    from ray import tune
+
+    from sketchsweep.progress import Progress
+    from sketchsweep.tuning import ResultFile, StopMarks, tune_setup
+
+    marks = [StopMarks()] if grid.search else []
+    run_config = tune.RunConfig(
+        name=grid.name,
+        storage_path=storage,
+        failure_config=tune.FailureConfig(max_failures=grid.max_failures),
+        checkpoint_config=tune.CheckpointConfig(num_to_keep=KEEP_CHECKPOINTS),
+        callbacks=[Progress(), ResultFile(), *marks,
+                   *tune_callbacks(grid.loggers, grid.name, exp_dir)],  # fmt: skip
+        verbose=0,
+    )
+    names = {"trial_dirname_creator": _dirname, "trial_name_creator": _dirname}
+    if grid.search is None:
+        space = {"trial": tune.grid_search([c.to_flat() for c in trials])}
+        search: dict[str, Any] = {}
+    else:
+        search = tune_setup(grid.search, trials)
+        space = search.pop("param_space")
+    return tune.Tuner(
+        trainable,
+        param_space=space,
+        tune_config=tune.TuneConfig(
+            **names,
+            **search,
+            reuse_actors=True,  # a worker runs trial after trial: torch imported once
+        ),
+        run_config=run_config,
+    )
+
+
 def run_tuner(
     grid: Grid,
     trials: list,
@@ -441,8 +544,6 @@ def run_tuner(
     run_trial: Callable | None,
 ) -> Any:
     from ray import tune
-
-    from sketchsweep.progress import Progress
 
     with _quiet_tune():
         fn = tune.with_parameters(
@@ -460,23 +561,7 @@ def run_tuner(
                 exp_dir, trainable, resume_unfinished=True, resume_errored=True
             )
         else:
-            run_config = tune.RunConfig(
-                name=grid.name,
-                storage_path=storage,
-                failure_config=tune.FailureConfig(max_failures=grid.max_failures),
-                checkpoint_config=tune.CheckpointConfig(num_to_keep=KEEP_CHECKPOINTS),
-                callbacks=[Progress(), *tune_callbacks(grid.loggers, grid.name, exp_dir)],
-                verbose=0,
-            )
-            tuner = tune.Tuner(
-                trainable,
-                param_space={"trial": tune.grid_search([c.to_flat() for c in trials])},
-                tune_config=tune.TuneConfig(
-                    trial_dirname_creator=_dirname,
-                    trial_name_creator=_dirname,
-                    reuse_actors=True,  # a worker runs trial after trial: torch imported once
-                ),
-                run_config=run_config,
-            )
-        say(f"running {len(trials)} trials of {grid.name} into {exp_dir}")
+            tuner = _tuner(grid, trials, storage, exp_dir, trainable)
+        n = len(trials) * (grid.search.num_samples if grid.search else 1)
+        say(f"running {n} trials of {grid.name} into {exp_dir}")
         return tuner.fit()

@@ -213,8 +213,10 @@ class Progress(tune.Callback):
             last = getattr(trial, "last_result", None) or {}
             total, it = flat.get("iterations"), last.get("iteration") or 0
             status = _RESTORED.get(getattr(trial, "status", None), "PENDING")
+            if status == "DONE" and it != total:
+                status = "STOPPED" if early_stop(trial) is not None else "PENDING"
             row = self.rows[name] = {
-                "status": status if status != "DONE" or it == total else "PENDING",
+                "status": status,
                 "iteration": it,
                 "total": total,
                 "setting": flat.get("setting"),
@@ -277,7 +279,11 @@ class Progress(tune.Callback):
             self.table(trials)
 
     def on_trial_complete(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
-        self._status(trial, "DONE")
+        it = early_stop(trial)
+        if it is None:
+            self._status(trial, "DONE")
+        else:
+            self._status(trial, "STOPPED", f" early by the scheduler at iteration {it}")
 
     def on_trial_error(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
         where = f" (traceback in {trial.path}/error.txt)" if getattr(trial, "path", None) else ""
@@ -413,6 +419,17 @@ class Progress(tune.Callback):
         self._say(head, *lines)
 
 
+def early_stop(trial: Any) -> int | None:
+    """The iteration at which a search's scheduler stopped ``trial`` (a Tune Trial) before
+    its last, or None: Tune marks the result it stopped on ``done``."""
+    last = getattr(trial, "last_result", None) or {}
+    total = (getattr(trial, "config", None) or {}).get("trial", {}).get("iterations")
+    it = last.get("iteration")
+    if last.get("done") and it is not None and total is not None and it < total:
+        return int(it)
+    return None
+
+
 def _left(row: dict[str, Any]) -> int:
     """Iterations a trial has still to run (0 if its total is unknown)."""
     total = row.get("total")
@@ -464,9 +481,11 @@ def resume_command(grid_path: str, address: str | None, storage: str | None) -> 
     return shlex.join(argv)
 
 
-def summarise(results: Any, resume: str | None = None) -> int:
+def summarise(results: Any, resume: str | None = None, trials_due: int | None = None) -> int:
     """Print each trial's outcome and wall time (Tune's time_total_s),
-    and, unless all finished, ``resume`` as the last line; 0 if all finished."""
+    and, unless all finished, ``resume`` as the last line; 0 if all finished (or, in a
+    search, were stopped early by its scheduler: STOPPED). ``trials_due``: the trials to run,
+    if Tune has not made them all yet (a search makes each as its searcher draws it)."""
     rows = []
     # ERROR from Tune fails a trial; DONE needs all its iterations (a restored trial's last
     # result may lack done=True, and after a Ctrl-C Tune may call a stopped trial TERMINATED).
@@ -480,15 +499,22 @@ def summarise(results: Any, resume: str | None = None) -> int:
         m = r.metrics or {}
         total = config.get("trial", {}).get("iterations")
         finished = m.get("done") or (total is not None and m.get("iteration") == total)
+        stopped = trials is not None and early_stop(trials[i]) is not None
         if r.error is not None or tune_status == "ERROR":
             status = "FAILED"
+        elif stopped and tune_status == "TERMINATED":
+            status = "STOPPED"
         elif finished and tune_status in ("TERMINATED", None):
             status = "DONE"
         else:
             status = "UNFINISHED"
         rows.append((name, status, m, r.error, total))
     ok = sum(r[1] == "DONE" for r in rows)
-    print(f"summary: {ok}/{len(rows)} trials finished", flush=True)
+    early = sum(r[1] == "STOPPED" for r in rows)
+    due = max(trials_due or 0, len(rows))
+    also = f", {early} stopped early by the scheduler" if early else ""
+    also += f" ({due - len(rows)} not drawn yet)" if due > len(rows) else ""
+    print(f"summary: {ok}/{due} trials finished{also}", flush=True)
     for name, status, m, err, total in sorted(rows, key=lambda r: r[0]):
         val = m.get("val_acc")
         val_s = f"{val:.3f}" if isinstance(val, (int, float)) else "-"
@@ -500,6 +526,6 @@ def summarise(results: Any, resume: str | None = None) -> int:
         if err is not None:
             line += f"  error: {first_line(err)}"
         print(line, flush=True)
-    if ok < len(rows) and resume:
+    if ok + early < due and resume:
         print(f"to resume (finished trials are kept): {resume}", flush=True)
-    return 0 if ok == len(rows) else 1
+    return 0 if ok + early == due else 1

@@ -1,7 +1,10 @@
 """A stand-in for trainables.loop.run_trial: the Sink contract, no science, fast.
 
 It writes one metrics row per iteration, an eval row set and a canvas file every ``test_every``
-iterations, and a checkpoint (its iteration as JSON) at every flush; with ``$FAKE_FAIL_DIR``
+iterations, and a checkpoint (its iteration as JSON) at every flush; to a sink with a
+``validation`` (a search's) it hands the rows and the row of each validation as the loop does.
+Its validation accuracy is 0.4 + wait_bias / 10 (a search over wait_bias ranks its points by
+it), its rows carry a searched trial's point; with ``$FAKE_FAIL_DIR``
 set it fails once at iteration ``$FAKE_FAIL_AT`` (a marker file remembers that it did), only
 the trials of seed ``$FAKE_FAIL_SEED`` if that is set.
 """
@@ -67,7 +70,8 @@ def no_pretrain(trials: list) -> tuple[dict[str, bytes], dict[str, str]]:
 def run_trial(cfg, sink, state=None, sender_init=None, dataset=None):
     it = json.loads(state)["iteration"] if state else 0
     flat = cfg.to_flat()
-    ident = {"setting": cfg.game.setting, "seed": cfg.seed, "gamma": cfg.game.gamma}
+    ident = {"setting": cfg.game.setting, "seed": cfg.seed, "gamma": cfg.game.gamma, **cfg.point}
+    validation = getattr(sink, "validation", None)
     sink.start(it, flat)
     fail_dir, fail_at = os.environ.get("FAKE_FAIL_DIR"), int(os.environ.get("FAKE_FAIL_AT", 0))
     if os.environ.get("FAKE_FAIL_SEED", str(cfg.seed)) != str(cfg.seed):
@@ -83,7 +87,7 @@ def run_trial(cfg, sink, state=None, sender_init=None, dataset=None):
                 "iteration": it,
                 "train_acc": 0.5,
                 "iter_time_s": 0.05,
-                "val_acc": 0.4 if it % cfg.val_every == 0 else math.nan,
+                "val_acc": 0.4 + cfg.agent.wait_bias / 10 if it % cfg.val_every == 0 else math.nan,
             }
             buf.append(row)
             if marker and it == fail_at and not os.path.exists(marker):
@@ -104,6 +108,10 @@ def run_trial(cfg, sink, state=None, sender_init=None, dataset=None):
                 sink.checkpoint(
                     json.dumps({"iteration": it}).encode(), it, {"iteration": it, **last}
                 )
+            if validation is not None and it % cfg.val_every == 0:
+                sink.metrics(buf)
+                buf = []
+                validation(it, row)
     finally:
         if buf:
             sink.metrics(buf)
