@@ -35,3 +35,21 @@ def test_each_run_names_its_command_and_commit(folder):
     for trial in headline(folder)["trial"]:
         line = next((x for x in runs.splitlines() if f"`{trial}`" in x), None)
         assert line and "python -m sketchsweep" in line and "commit" in line, trial
+
+
+@pytest.mark.parametrize("folder", EXPERIMENTS, ids=[p.name for p in EXPERIMENTS])
+def test_table1_row_is_rebuilt_from_the_parquet(folder):
+    """Each setting's "ours" cells of the page's Table 1: mean ± SD over seeds in %, steps in
+    brackets, seen, unseen instance and unseen class, as ``analysis.tables.table1`` makes them."""
+    from analysis.load import load
+    from analysis.tables import table1
+
+    t = table1(load(folder).evals)
+    for label, rows in t.groupby("label", sort=False):
+        by = rows.set_index("split")
+        cells = " | ".join(
+            f"{100 * by.loc[s, 'acc_mean']:.2f} ± {100 * by.loc[s, 'acc_sd']:.2f} "
+            f"({by.loc[s, 'steps_mean']:.2f})"
+            for s in ("seen", "unseen_instance", "unseen_class")
+        )
+        assert f"| {cells} |" in PAGE, f"docs/results.md's Table 1 lacks {label}: {cells}"
