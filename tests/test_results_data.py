@@ -53,3 +53,24 @@ def test_table1_row_is_rebuilt_from_the_parquet(folder):
             for s in ("seen", "unseen_instance", "unseen_class")
         )
         assert f"| {cells} |" in PAGE, f"docs/results.md's Table 1 lacks {label}: {cells}"
+
+
+def test_crossplay_table_is_rebuilt_from_the_parquet():
+    """The page's complete cross-play matrix and its two means, from contrast/crossplay/."""
+    import numpy as np
+    import pandas as pd
+
+    parts = sorted((DATA / "contrast" / "crossplay").glob("*.parquet"))
+    d = pd.concat([pd.read_parquet(f) for f in parts])
+    for setting in ("complete", "one-step"):
+        g = d[(d["sender_setting"] == setting) & (d["split"] == "seen")]
+        m = g.pivot_table(index="sender_seed", columns="receiver_seed", values="acc")
+        a = 100 * m.to_numpy()
+        off = a[~np.eye(len(a), dtype=bool)]
+        assert f"{np.diag(a).mean():.1f} %" in PAGE and f"{off.mean():.1f} %" in PAGE, setting
+        if setting == "complete":
+            for seed, row in zip(m.index, a):
+                cells = " | ".join(
+                    f"**{v:.1f}**" if s == seed else f"{v:.1f}" for s, v in zip(m.columns, row)
+                )
+                assert f"| seed {seed} | {cells} |" in PAGE, (seed, cells)
