@@ -453,18 +453,16 @@ def _aggregate(per_trial: pd.DataFrame, value: str) -> pd.DataFrame:
     if "measure" not in per_trial:  # rows made by hand, of one measure: ours
         per_trial = per_trial.assign(measure="ours")
     parts = [
-        _aggregate_one(d.dropna(subset=[value]), value).assign(measure=measure)
-        for measure, d in per_trial.groupby("measure", sort=False)
+        _aggregate_one(d, value).assign(measure=measure)
+        for measure, d in per_trial.dropna(subset=[value]).groupby("measure", sort=False)
     ]
-    parts = [p for p in parts if not p.empty]
     if not parts:
         return pd.DataFrame(columns=AGGREGATE_COLUMNS)
     return pd.concat(parts, ignore_index=True)[AGGREGATE_COLUMNS]
 
 
 def _aggregate_one(d: pd.DataFrame, value: str) -> pd.DataFrame:
-    if d.empty:
-        return pd.DataFrame(columns=AGGREGATE_COLUMNS[1:])
+    """One measure's rows ``d`` (none NaN in ``value``) aggregated over seeds."""
     out = over_seeds(d, value, by=("setting", "gamma"))
     g = d.groupby(["setting", "gamma"], dropna=False)
     its = g["iteration"].agg(["min", "max"]).reset_index()
