@@ -96,6 +96,33 @@ def targets(table: pd.DataFrame) -> str:
     return "Targets: " + "; ".join(parts) + "." if parts else ""
 
 
+def _cell(mean: float, sd: float) -> str:
+    """``mean ± sd`` to two decimals; the mean alone where every seed gives the same number
+    (the images' semanticity does not depend on the classifier's split)."""
+    return f"{mean:.2f}" if not sd or pd.isna(sd) else f"{mean:.2f} ± {sd:.2f}"
+
+
+def convention_rows(symbolicity: pd.DataFrame, semanticity: pd.DataFrame) -> list[str]:
+    """docs/results.md's convention table rows, as far as they are ours: per setting of the
+    aggregates ``analysis.conventions.convention_metrics`` returns (or their CSVs,
+    ``analyze --conventions both``), symbolicity then semanticity under our measure then the
+    reference's, mean ± SD over seeds. Each row is the start of the page's row: the paper's
+    column follows it there."""
+    rows = []
+    key = ["measure", "setting"]
+    sym, sem = symbolicity.set_index(key), semanticity.set_index(key)
+    for setting in symbolicity["setting"].drop_duplicates():
+        cells = [
+            _cell(t.loc[(m, setting), "mean"], t.loc[(m, setting), "sd"])
+            for t in (sym, sem)
+            for m in ("ours", "reference")
+        ]
+        n = int(sym.loc[("ours", setting), "n_seeds"])
+        name = setting if setting == "images" else f"{setting} ({n} seed{'s' if n != 1 else ''})"
+        rows.append(f"| {name} | " + " | ".join(cells) + " |")
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 1:

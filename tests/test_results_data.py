@@ -74,3 +74,41 @@ def test_crossplay_table_is_rebuilt_from_the_parquet():
                     f"**{v:.1f}**" if s == seed else f"{v:.1f}" for s, v in zip(m.columns, row)
                 )
                 assert f"| seed {seed} | {cells} |" in PAGE, (seed, cells)
+
+
+CONVENTIONS = DOCS / "results" / "contrast14"
+
+
+def test_convention_table_is_rebuilt_from_the_analysis():
+    """The page's convention table (our columns) from the symbolicity.csv and semanticity.csv
+    that `analyze --conventions both` wrote over the committed Parquet and sketches."""
+    import pandas as pd
+
+    from analysis.headline import convention_rows
+
+    rows = convention_rows(*(pd.read_csv(CONVENTIONS / f"{m}.csv")
+                             for m in ("symbolicity", "semanticity")))
+    assert len(rows) == 3
+    for row in rows:
+        assert row in PAGE, f"docs/results.md's convention table lacks: {row}"
+
+
+@pytest.mark.slow
+def test_convention_metrics_are_rebuilt_from_the_committed_sketches():
+    """symbolicity.csv and semanticity.csv, recomputed from the final canvases committed in
+    contrast/sketches/ through each trial's frozen backbone, both measures (about a minute)."""
+    import numpy as np
+    import pandas as pd
+
+    from analysis.conventions import convention_metrics, convention_per_trial
+    from analysis.load import load
+
+    results = load(DATA / "contrast")
+    per_trial = convention_per_trial(results, measures=("ours", "reference"))
+    for made, name in zip(convention_metrics(results, per_trial=per_trial),
+                          ("symbolicity", "semanticity")):
+        kept = pd.read_csv(CONVENTIONS / f"{name}.csv")
+        assert list(made["setting"]) == list(kept["setting"]), name
+        assert list(made["n_seeds"]) == list(kept["n_seeds"]), name
+        np.testing.assert_allclose(made["mean"], kept["mean"], atol=1e-6, err_msg=name)
+        np.testing.assert_allclose(made["sd"], kept["sd"], atol=1e-6, err_msg=name)
