@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from trainables.errors import UserError
+from trainables.errors import CommandParser, exit_code
 
 
 def _configure(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
@@ -80,15 +80,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None, **hooks: Any) -> int:
     """Standalone entry (``python -m analysis EXPERIMENT_DIR ...``; a leading ``analyze`` is
-    accepted). ``hooks``: features_fn, vectors_fn, images_fn of ``write_report`` (tests)."""
+    accepted), ending as ``sketchsweep analyze`` does (``trainables.errors.exit_code``).
+    ``hooks``: features_fn, vectors_fn, images_fn of ``write_report`` (tests)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["analyze"]:
         argv = argv[1:]
-    args = _configure(
-        argparse.ArgumentParser(prog="sketchsweep analyze", description=__doc__)
-    ).parse_args(argv)
-    try:
-        return run(args, **hooks)
-    except UserError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    parser = _configure(CommandParser(prog="sketchsweep analyze", description=__doc__))
+    return exit_code(lambda: run(parser.parse_args(argv), **hooks))

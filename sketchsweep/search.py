@@ -32,7 +32,7 @@ from typing import Any
 
 from trainables.columns import METRIC_COLUMNS
 from trainables.config import DataConfig, field_names, field_type, unknown_fields
-from trainables.errors import UserError
+from trainables.errors import UserError, unknown_names
 
 BOUNDS = {"uniform": 2, "loguniform": 2, "randint": 2, "quniform": 3}
 """The distributions over an interval and how many numbers each takes (lo, hi[, q]), as
@@ -179,9 +179,7 @@ def parse(raw: Any, check_value, sender_fields: tuple[str, ...] = ()) -> Search:
         raise SearchError(f"search must be a mapping (space, num_samples, ...), got {raw!r}")
     unknown = sorted(set(map(str, raw)) - set(_KEYS))
     if unknown:
-        raise SearchError(
-            f"search: unknown key(s) {', '.join(unknown)}: allowed keys are {', '.join(_KEYS)}"
-        )
+        raise SearchError(f"search: {unknown_names('key', unknown, _KEYS)}")
     if "space" not in raw or "num_samples" not in raw:
         raise SearchError("search: needs space (field: {distribution: [...]}) and num_samples")
     space = _space(raw["space"], check_value)

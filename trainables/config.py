@@ -15,7 +15,7 @@ from collections.abc import Collection
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-from trainables.errors import UserError
+from trainables.errors import UserError, unknown_names
 
 
 @dataclass(frozen=True)
@@ -471,15 +471,7 @@ PRESETS: dict[str, dict[str, Any]] = {
 def unknown_fields(names: list[str], known: list[str] | None = None) -> str:
     """The one-line refusal of unknown field ``names``: a did-you-mean for each close one
     (difflib), then every valid field."""
-    import difflib
-
-    known = sorted(field_names() if known is None else known)
-    hints = []
-    for n in names:
-        close = difflib.get_close_matches(n, known, n=1, cutoff=0.7)
-        hints.append(f"{n!r} (did you mean {close[0]!r}?)" if close else repr(n))
-    return (f"unknown config field{'s' if len(names) > 1 else ''} {', '.join(hints)}: "
-            f"valid fields are {', '.join(known)}")
+    return unknown_names("config field", names, sorted(field_names() if known is None else known))
 
 
 def make_config(preset: str = "quick", **overrides: Any) -> TrialConfig:
