@@ -1,19 +1,24 @@
-"""What a launch checks before any trial starts (and a dry run checks too): storage reachable and
-writable, dataset present and large enough, grid unchanged since the first launch, each trial's
-resources on some node. Each failure is a UserError of one line naming the problem and the fix.
+"""What the commands check before they run, each check one function whichever command asks:
+storage reachable and writable, a dataset present (and large enough, for a launch), a data
+command's ``--set`` fields; for a launch (and its dry run) also the grid unchanged since the
+first launch and each trial's resources on some node. Each failure is a UserError of one line
+naming the problem and the fix; a value's own domain is ``trainables.config``'s to check.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
 import uuid
+from typing import Any
 
 import pyarrow.fs as pafs
 
-from sketchsweep.grid import BUNDLED_DATASETS, Grid, GridError, diff
+from sketchsweep.grid import BUNDLED_DATASETS, Grid, GridError, dataset_path, diff
 from sketchsweep.storage import join, resolve
+from trainables.config import DataConfig, field_names, unknown_fields
 from trainables.errors import UserError
 from trainables.layouts import dataset_problem
 from trainables.mirror import is_uri
@@ -118,16 +123,36 @@ def check_dataset_uri(uri: str) -> None:
         raise UserError(f"dataset {uri} holds no files: upload the dataset folder there first")
 
 
-def check_dataset(grid: Grid) -> None:
-    path = grid.dataset_path
-    if path in BUNDLED_DATASETS:
+def check_dataset(dataset: str) -> None:
+    """The one check of a dataset every command makes before it reads one: a bundled name, a
+    URI whose files can be reached (``check_dataset_uri``) or a folder (refused, as
+    ``layouts.dataset_problem`` words it, by its absolute path: ``grid.dataset_path``)."""
+    if not dataset:
+        raise UserError("dataset is empty: set it to a folder, a URI or emoji40 (bundled)")
+    if dataset in BUNDLED_DATASETS:
         return
-    if is_uri(path):
-        check_dataset_uri(path)
+    if is_uri(dataset):
+        check_dataset_uri(dataset)
         return
-    problem = dataset_problem(path)
+    problem = dataset_problem(dataset_path(dataset))
     if problem:
-        raise GridError(f"{grid.path}: {problem}")
+        raise UserError(problem)
+
+
+SPLIT_FIELDS = [f.name for f in dataclasses.fields(DataConfig) if f.name != "dataset"]
+"""The data fields a data command's ``--set`` may change (its dataset is ``--dataset``)."""
+
+
+def check_split_sets(sets: dict[str, Any]) -> None:
+    """UserError unless every key of ``sets`` (``data`` or ``evaluate``'s ``--set``) is one
+    of SPLIT_FIELDS; an unknown one is refused as ``trial --set`` refuses it."""
+    for key in sets:
+        if key == "dataset":
+            raise UserError("--set dataset=...: give the dataset with --dataset")
+        if key not in field_names():
+            raise UserError(unknown_fields([key]))
+        if key not in SPLIT_FIELDS:
+            raise UserError(f"--set {key}: not a data field: use one of {', '.join(SPLIT_FIELDS)}")
 
 
 def check_data(trials: list) -> None:

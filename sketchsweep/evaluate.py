@@ -16,12 +16,12 @@ the experiment's own folders: a trial's evals stay its own.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import io
 import json
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from sketchsweep.checks import check_dataset, check_split_sets
 from sketchsweep.storage import (
     ParquetSink,
     checkpoint_at,
@@ -35,7 +35,7 @@ from sketchsweep.storage import (
     write_part,
 )
 from trainables import columns
-from trainables.errors import UserError
+from trainables.errors import UserError, closest
 from trainables.files import write_atomic
 
 Log = Callable[[str], None]
@@ -74,8 +74,8 @@ def choose(exp_dir: str, trials: Sequence[str] | None) -> list[str]:
         )
     for t in trials or []:
         if t not in known:
-            close = difflib.get_close_matches(t, known, n=1)
-            hint = f"did you mean {close[0]!r}? " if close else ""
+            close = closest(t, known)
+            hint = f"did you mean {close!r}? " if close else ""
             raise UserError(f"trial {t!r} is not in {exp_dir}: {hint}use one of {', '.join(known)}")
     return list(dict.fromkeys(trials)) if trials else known
 
@@ -162,12 +162,12 @@ def evaluate(
     from trainables.loop import evaluate as play_and_record
     from trainables.pairs import evaluation_data, fixed_games, restore
 
+    data_of = _data_configs(dataset, sets)  # every error before any play
     out = out or columns.evaluations_dir(exp_dir)
     names = choose(exp_dir, trials)
     set_dir = join(out, columns.set_name(dataset))
     check_set(exp_dir, set_dir)
-    pairs = {t: pair_of(exp_dir, t, at) for t in names}  # every error before any play
-    data_of = _data_configs(dataset, sets)
+    pairs = {t: pair_of(exp_dir, t, at) for t in names}
     cache: dict[str, Any] = {}
     record = {"experiment": exp_dir, "dataset": dataset or columns.OWN_DATA, "trials": {}}
     for t, pair in pairs.items():
@@ -293,17 +293,12 @@ def _data_configs(dataset: str | None, sets: dict[str, Any] | None):
     fields, with ``sets``), or None for the trial's own data."""
     from trainables.config import DataConfig, make_config
 
-    fields = [f.name for f in dataclasses.fields(DataConfig)]
-    for key in sets or {}:
-        if key not in fields[1:]:
-            raise UserError(f"--set {key}: not a data field: use one of {', '.join(fields[1:])}")
+    check_split_sets(sets or {})
     if dataset is None:
         if sets:
             raise UserError("--set changes the split of --dataset: give --dataset too")
         return lambda cfg: None
-    from sketchsweep.cli import _check_dataset
-
-    _check_dataset(dataset)
+    check_dataset(dataset)
 
     def data(cfg) -> DataConfig:
         own = dataclasses.asdict(cfg.data)

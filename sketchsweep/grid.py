@@ -31,7 +31,6 @@ import yaml
 
 from trainables.columns import flat_trial_name
 from trainables.config import (
-    SETTING_TABLE,
     TrialConfig,
     check,
     coerce,
@@ -39,7 +38,7 @@ from trainables.config import (
     make_config,
     unknown_fields,
 )
-from trainables.errors import UserError
+from trainables.errors import UserError, unknown_names
 from trainables.mirror import is_uri
 
 if TYPE_CHECKING:
@@ -64,6 +63,14 @@ ALLOWED = (*_REQUIRED, *_DEFAULTS)
 
 class GridError(UserError):
     """A grid file that cannot be run; the message names the file, the key and the fix."""
+
+
+def dataset_path(dataset: str) -> str:
+    """A dataset as trials see it, whatever the command: a bundled name or a URI as it is, a
+    folder as an absolute path (a trial may run in another working directory)."""
+    if not dataset or dataset in BUNDLED_DATASETS or is_uri(dataset):
+        return dataset  # '' too: checks.check_dataset refuses it
+    return os.path.abspath(os.path.expanduser(dataset))
 
 
 @dataclass(frozen=True)
@@ -98,10 +105,8 @@ class Grid:
 
     @property
     def dataset_path(self) -> str:
-        """The dataset as trials see it: a bundled name, else an absolute path."""
-        if self.dataset in BUNDLED_DATASETS or is_uri(self.dataset):
-            return self.dataset
-        return os.path.abspath(os.path.expanduser(self.dataset))
+        """The dataset as trials see it (``dataset_path``)."""
+        return dataset_path(self.dataset)
 
     def trials(self) -> list[TrialConfig]:
         """One config per setting x seed x gamma, in that order (in a search: before a point
@@ -168,12 +173,12 @@ def load(path: str) -> Grid:
         with open(path) as f:
             raw = yaml.safe_load(f)
     except FileNotFoundError:
-        raise GridError(f"{path}: no such grid file") from None
+        raise GridError(f"{path}: no such grid file: check the path (see examples/)") from None
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f"{path}:{mark.line + 1}" if mark is not None else path
         problem = getattr(e, "problem", None) or str(e).splitlines()[0]
-        raise GridError(f"{where}: YAML syntax error: {problem}") from None
+        raise GridError(f"{where}: YAML syntax error: {problem}: fix the YAML there") from None
     return parse(raw, path)
 
 
@@ -187,10 +192,10 @@ def parse(raw: Any, path: str = "<grid>") -> Grid:
         raise bad("a grid file must be a mapping of keys (name, settings, seeds, ...)")
     unknown = sorted(set(map(str, raw)) - set(ALLOWED))
     if unknown:
-        raise bad(f"unknown key(s) {', '.join(unknown)}: allowed keys are {', '.join(ALLOWED)}")
+        raise bad(unknown_names("key", unknown, ALLOWED))
     missing = [k for k in _REQUIRED if k not in raw]
     if missing:
-        raise bad(f"missing key(s) {', '.join(missing)}")
+        raise bad(f"missing key(s) {', '.join(missing)}: add them (examples/ has grids to copy)")
     g = {**_DEFAULTS, **raw}
 
     name = g["name"]
@@ -199,22 +204,14 @@ def parse(raw: Any, path: str = "<grid>") -> Grid:
     for key in ("storage", "preset", "dataset"):
         if not isinstance(g[key], str) or not g[key]:
             raise bad(f"{key} must be a non-empty string, got {g[key]!r}")
-    settings = _list_of(g["settings"], "settings", path)
-    for s in settings:
-        if s not in SETTING_TABLE:
-            raise bad(
-                f"settings: unknown setting {s!r}: valid settings are {', '.join(SETTING_TABLE)}"
-            )
-    seeds = _list_of(g["seeds"], "seeds", path)
-    for s in seeds:
-        if isinstance(s, bool) or not isinstance(s, int) or s < 0:
-            raise bad(f"seeds: {s!r} is not a non-negative integer")
-    gammas = _list_of(g["gammas"], "gammas", path)
-    for x in gammas:
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-            raise bad(f"gammas: {x!r} is not a number")
-        if not 0 < x <= 1:
-            raise bad(f"gammas: {x!r} is outside (0, 1]")
+    axes = {}
+    for key, one in (("settings", "setting"), ("seeds", "seed"), ("gammas", "gamma")):
+        axes[key] = _list_of(g[key], key, path)
+        try:  # each value refused as `trial --setting/--seed/--gamma` refuses it
+            for x in axes[key]:
+                check(one, x)
+        except UserError as e:
+            raise bad(str(e)) from None
     overrides = _overrides(g["overrides"], path)
     resources = _resources(g["resources"], path)
     mf = g["max_failures"]
@@ -224,9 +221,9 @@ def parse(raw: Any, path: str = "<grid>") -> Grid:
     grid = Grid(
         name=name,
         storage=g["storage"],
-        settings=tuple(settings),
-        seeds=tuple(seeds),
-        gammas=tuple(float(x) for x in gammas),
+        settings=tuple(axes["settings"]),
+        seeds=tuple(axes["seeds"]),
+        gammas=tuple(float(x) for x in axes["gammas"]),
         preset=g["preset"],
         dataset=g["dataset"],
         overrides=overrides,
@@ -279,9 +276,9 @@ def _list_of(v: Any, key: str, path: str) -> list[Any]:
     seen = set()
     for x in v:
         if not isinstance(x, (str, int, float)):
-            raise GridError(f"{path}: {key}: {x!r} is not a single value")
+            raise GridError(f"{path}: {key}: {x!r} is not a single value: list plain values")
         if x in seen:
-            raise GridError(f"{path}: {key}: {x!r} is listed twice")
+            raise GridError(f"{path}: {key}: {x!r} is listed twice: list it once")
         seen.add(x)
     return v
 
@@ -334,7 +331,7 @@ def _overrides(v: Any, path: str) -> dict[str, Any]:
             axis = {"dataset": "dataset", "searched": "search"}.get(k, f"{k}s")
             raise GridError(f"{path}: overrides: {k} is set by the grid key {axis!r}, not here")
         if k not in known:
-            raise GridError(f"{path}: overrides: {unknown_fields([k], list(known - set(_AXES)))}")
+            raise GridError(f"{path}: overrides: {unknown_fields([k])}")
         try:
             out[k] = coerce(k, x)
             check(k, out[k])
@@ -346,18 +343,16 @@ def _overrides(v: Any, path: str) -> dict[str, Any]:
 def _resources(v: Any, path: str) -> dict[str, float]:
     if not isinstance(v, dict):
         raise GridError(f"{path}: resources must be a mapping like {{cpu: 1, gpu: 0}}, got {v!r}")
-    unknown = sorted(set(map(str, v)) - {"cpu", "gpu"})
-    if unknown:
-        raise GridError(
-            f"{path}: resources: unknown key(s) {', '.join(unknown)}: allowed keys are cpu, gpu"
-        )
     out = {"cpu": 1.0, "gpu": 0.0}
+    unknown = sorted(set(map(str, v)) - set(out))
+    if unknown:
+        raise GridError(f"{path}: resources: {unknown_names('key', unknown, list(out))}")
     for k, x in v.items():
         if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-            raise GridError(f"{path}: resources: {k} {x!r} is not a number")
+            raise GridError(f"{path}: resources: {k} {x!r} is not a number: give a count, e.g. 1")
         if x < 0:
-            raise GridError(f"{path}: resources: {k} {x!r} is negative")
+            raise GridError(f"{path}: resources: {k} {x!r} is negative: use 0 or more")
         out[k] = float(x)
     if out["cpu"] == 0 and out["gpu"] == 0:
-        raise GridError(f"{path}: resources: a trial needs some cpu or gpu")
+        raise GridError(f"{path}: resources: a trial needs some cpu or gpu: set cpu: 1")
     return out

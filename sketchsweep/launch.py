@@ -113,9 +113,9 @@ def _launch(
         check_loggers(grid.loggers, storage, exp_dir)
     except UserError as e:
         raise GridError(f"{grid.path}: {e}") from None
-    check_dataset(grid)
     check_unchanged(exp_dir, grid)
     try:
+        check_dataset(grid.dataset_path)
         check_data(trials)
     except UserError as e:
         raise GridError(f"{grid.path}: {e}") from None

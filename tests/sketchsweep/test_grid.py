@@ -30,6 +30,7 @@ def test_valid_grid_becomes_trials(write_grid, tmp_path):
     assert {c.threads for c in trials} == {2}  # threads follow resources.cpu
     assert grid.resources == {"cpu": 2.0, "gpu": 0.5}
     assert grid.max_failures == 1
+    assert (grid.name, grid.settings, grid.seeds) == ("g", ("complete", "one-step"), (0, 1))
 
 
 def test_defaults_and_dataset_path(tmp_path, toy_dataset, monkeypatch):
@@ -93,20 +94,19 @@ def test_examples_are_valid():
 
 
 BAD = [
-    ({"seedz": [0]}, "unknown key(s) seedz: allowed keys are " + ", ".join(ALLOWED)),
+    ({"seedz": [0]}, "unknown key 'seedz' (did you mean 'seeds'?): valid keys are "
+     + ", ".join(ALLOWED)),
     ({"name": None}, "missing key(s) name"),
     ({"name": "a/b"}, "name 'a/b' must be a word"),
-    (
-        {"settings": ["compleat"]},
-        "unknown setting 'compleat': valid settings are complete, max-step",
-    ),
+    ({"settings": ["compleat"]}, "setting: 'compleat' is not allowed: use one of complete,"),
     ({"settings": "complete"}, "settings must be a non-empty list"),
     ({"seeds": []}, "seeds must be a non-empty list, got []"),
     ({"seeds": [0, 1, 0]}, "seeds: 0 is listed twice"),
-    ({"seeds": [-1]}, "seeds: -1 is not a non-negative integer"),
-    ({"gammas": ["high"]}, "gammas: 'high' is not a number"),
-    ({"gammas": [1.5]}, "gammas: 1.5 is outside (0, 1]"),
-    ({"gammas": [0]}, "gammas: 0 is outside (0, 1]"),
+    ({"seeds": [-1]}, "seed: -1 is outside its domain: an integer >= 0"),
+    ({"seeds": ["1"]}, "seed: '1' is outside its domain: an integer >= 0"),
+    ({"gammas": ["high"]}, "gamma: 'high' is outside its domain: a number in (0, 1]"),
+    ({"gammas": [1.5]}, "gamma: 1.5 is outside its domain: a number in (0, 1]"),
+    ({"gammas": [0]}, "gamma: 0 is outside its domain: a number in (0, 1]"),
     ({"gammas": [0.85, 0.8500001]}, "trial names collide"),
     ({"preset": "huge"}, "unknown preset 'huge'"),
     ({"overrides": {"batchsize": 8}},
@@ -117,7 +117,7 @@ BAD = [
     ({"overrides": {"sketch": "pencil"}}, "overrides: sketch: 'pencil' is not allowed: use one of"),
     ({"resources": {"cpu": -1}}, "resources: cpu -1 is negative"),
     ({"resources": {"gpu": "lots"}}, "resources: gpu 'lots' is not a number"),
-    ({"resources": {"tpu": 1}}, "resources: unknown key(s) tpu: allowed keys are cpu, gpu"),
+    ({"resources": {"tpu": 1}}, "resources: unknown key 'tpu': valid keys are cpu, gpu"),
     ({"max_failures": "many"}, "max_failures must be an integer"),
 ]
 
@@ -159,7 +159,7 @@ SEARCH_BAD = [
     ({"space": {"scale_logits": {"choice": [True, False]}}, "num_samples": 3},
      "search: num_samples 3 is more than the 2 points of its space"),
     ({"space": {"lr": {"uniform": [0.1, 0.2]}}, "samples": 3},
-     "search: unknown key(s) samples: allowed keys are space, num_samples"),
+     "search: unknown key 'samples' (did you mean 'num_samples'?): valid keys are space,"),
 ]
 
 
