@@ -9,18 +9,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 
+from sketchsweep.cliargs import int_list, merge_sets, parse_sets, trial_config
 from trainables.bench import SCALE_BATCHES, SCALE_CANVASES, bench, format_report
-
-
-def _ints(text: str, flag: str) -> list[int]:
-    from trainables.errors import UserError
-
-    try:
-        return [int(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise UserError(f"{flag} {text!r}: use comma-separated integers, e.g. 16,32") from None
+from trainables.errors import UserError
 
 
 def add_parser(subparsers) -> None:
@@ -60,14 +52,8 @@ def add_parser(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     import torch
 
-    from sketchsweep.cli import parse_sets
-    from trainables.config import make_config
-    from trainables.errors import UserError
-
-    sets = parse_sets(args.set)
-    if args.threads is not None and "threads" in sets:
-        raise UserError("--set threads=... and --threads both given: use one")
-    sets.setdefault("threads", args.threads or 1)
+    sets = merge_sets(parse_sets(args.set), threads=args.threads)
+    sets.setdefault("threads", 1)
     if args.device == "cuda" and not torch.cuda.is_available():
         raise UserError("--device cuda: no CUDA device is visible here; use --device cpu")
     sets.setdefault(
@@ -85,12 +71,12 @@ def run(args: argparse.Namespace) -> int:
         if set(sets) - {"threads", "device"}:
             raise UserError("--state takes its config from the checkpoint: drop --set")
     else:
-        cfg = make_config(args.preset, **sets)
+        cfg = trial_config(args.preset, sets)
     repeats = args.repeats or (10 if cfg.device == "cuda" else 3)
     if repeats < 1:
         raise UserError(f"--repeats {repeats}: use at least 1")
-    batches = _ints(args.scale_batches, "--scale-batches")
-    canvases = _ints(args.scale_canvases, "--scale-canvases")
+    batches = int_list(args.scale_batches, "--scale-batches")
+    canvases = int_list(args.scale_canvases, "--scale-canvases")
     threads = torch.get_num_threads()
     torch.set_num_threads(cfg.threads)
     try:
@@ -99,17 +85,3 @@ def run(args: argparse.Namespace) -> int:
         torch.set_num_threads(threads)  # main() runs in-process (tests)
     print(json.dumps(result) if args.json else format_report(result), flush=True)
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``sketchsweep bench`` in-process (tests): returns the exit code."""
-    from trainables.errors import UserError
-
-    parser = argparse.ArgumentParser(prog="sketchsweep")
-    add_parser(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["bench", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return run(args)
-    except UserError as e:
-        print(f"error: {' '.join(str(e).split())}", file=sys.stderr)
-        return 2

@@ -1,60 +1,33 @@
-"""The ``sketchsweep`` command: launch a sweep, run one trial, pretrain a sender, and the
-data / analyze / bench commands of their own modules. ``main(argv)`` runs in-process (tests).
+"""The ``sketchsweep`` command, its one parser and its one exit path: launch a sweep, run one
+trial, pretrain a sender, the ceiling probe, and the commands of their own modules (data,
+analyze, compare, bench, evaluate), each registered by its module's ``add_parser``. What
+they parse alike is ``cliargs``. ``main(argv)`` runs in-process (tests) and ends every
+command alike (``trainables.errors.exit_code``): a UserError, a bad argument included, prints
+``error: <one line>`` on stderr and exits 2.
 
-Heavy modules (torch, ray) are imported inside the commands so that ``--help`` is fast. A
-UserError prints ``error: <message>`` on one line and exits 2.
+Heavy modules (torch, ray) are imported inside the commands so that ``--help`` is fast.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
+import functools
+import json
 import sys
 import time
 from typing import Any
 
+from analysis import cli as analyze
+from analysis import compare
+from sketchsweep import benchcmd, datacmd, evalcmd
+from sketchsweep.checks import check_storage
+from sketchsweep.cliargs import budgets, describe, merge_sets, parse_sets, trial_config
+from sketchsweep.grid import check_batch
 from sketchsweep.heartbeat import Heartbeat, say
-from trainables.errors import UserError
+from sketchsweep.runner import check_stored_config, run_stored
+from trainables.data import load_dataset
+from trainables.errors import CommandParser, exit_code, one_line
 from trainables.files import write_atomic
-from trainables.mirror import is_uri
-
-
-def parse_sets(items: list[str] | None) -> dict[str, str]:
-    """``key=value`` strings as a dict (values stay strings: make_config coerces them)."""
-    out: dict[str, str] = {}
-    for item in items or []:
-        key, sep, value = item.partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise UserError(f"--set {item!r}: use key=value, e.g. --set batch_size=16")
-        if key in out:
-            raise UserError(f"--set {key} is given twice")
-        out[key] = value.strip()
-    return out
-
-
-def _merge(sets: dict[str, Any], **explicit: Any) -> dict[str, Any]:
-    for key, value in explicit.items():
-        if value is None:
-            continue
-        if key in sets:
-            raise UserError(f"--set {key}=... and --{key.replace('_', '-')} both given: use one")
-        sets[key] = value
-    return sets
-
-
-def _check_dataset(dataset: str) -> None:
-    from sketchsweep.checks import check_dataset_uri
-    from sketchsweep.grid import BUNDLED_DATASETS
-
-    if is_uri(dataset):
-        check_dataset_uri(dataset)
-        return
-    from trainables.layouts import dataset_problem
-
-    problem = None if dataset in BUNDLED_DATASETS else dataset_problem(dataset)
-    if problem:
-        raise UserError(problem)
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
@@ -68,9 +41,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
 def cmd_trial(args: argparse.Namespace) -> int:
     with Heartbeat() as hb:  # before torch is imported: a line every heartbeat from the start
         hb.doing("checking the config, the dataset and --out", tell=False)
-        from trainables.config import make_config
-
-        over = _merge(
+        over = merge_sets(
             parse_sets(args.set),
             setting=args.setting,
             seed=args.seed,
@@ -78,15 +49,7 @@ def cmd_trial(args: argparse.Namespace) -> int:
             iterations=args.iterations,
             dataset=args.dataset,
         )
-        if over.get("dataset"):
-            over["dataset"] = (
-                os.path.abspath(over["dataset"])
-                if os.path.isdir(over["dataset"])
-                else over["dataset"]
-            )
-        cfg = make_config(args.preset, **over)
-        _check_dataset(cfg.data.dataset)
-        return _run_one(cfg, args.out, hb)
+        return _run_one(trial_config(args.preset, over), args.out, hb)
 
 
 def run_one(cfg: Any, out: str) -> int:
@@ -97,11 +60,9 @@ def run_one(cfg: Any, out: str) -> int:
 
 
 def _run_one(cfg: Any, out: str, hb: Heartbeat) -> int:
-    import torch
+    import torch  # heavy: only once a trial is to run
 
-    from sketchsweep.checks import check_storage
-    from sketchsweep.grid import check_batch
-    from sketchsweep.runner import check_stored_config, run_stored
+    from trainables.loop import run_trial
     from trainables.pretrain import pretrained_sender
 
     name = cfg.name
@@ -110,14 +71,16 @@ def _run_one(cfg: Any, out: str, hb: Heartbeat) -> int:
     check_stored_config(out, cfg)  # before pretraining: a wrong --out costs nothing
     torch.set_num_threads(cfg.threads)
     hb.doing(f"loading the dataset and the pretrained sender of {name}", tell=False)
-    sender = pretrained_sender(cfg, progress=True, log=say)
+    ds = load_dataset(cfg.data, size=cfg.agent.canvas_size)  # once, for the sender and the trial
+    sender = pretrained_sender(cfg, progress=True, dataset=ds, log=say)
     sink = _PrintingSink(out, name, cfg.optim.iterations, hb)
     hb.doing(f"setting up {name}: its agents and test games", tell=False)
+    with_data = functools.partial(run_trial, dataset=ds)
     try:
-        summary = run_stored(cfg, out, sink, sender_init=sender, log=say)
+        summary = run_stored(cfg, out, sink, sender_init=sender, run_trial=with_data, log=say)
     except RuntimeError as e:  # TrainingDiverged and friends: the results so far are kept
         hb.stop()
-        print(f"error: {name} failed: {' '.join(str(e).split())}", file=sys.stderr)
+        print(f"error: {name} failed: {one_line(e)}", file=sys.stderr)
         return 1
     hb.stop()
     keys = [k for k in (summary or {}) if k in ("val_acc", "val_steps") or k.startswith("test_")]
@@ -179,12 +142,10 @@ def _PrintingSink(out: str, name: str, total: int, hb: Heartbeat) -> Any:
 
 
 def cmd_pretrain(args: argparse.Namespace) -> int:
-    from trainables.config import make_config
+    from trainables.pretrain import pretrained_sender  # heavy: torch
 
-    over = _merge(parse_sets(args.set), dataset=args.dataset, canvas_size=args.canvas)
-    cfg = make_config(args.preset, **over)
-    _check_dataset(cfg.data.dataset)
-    from trainables.pretrain import pretrained_sender
+    over = merge_sets(parse_sets(args.set), dataset=args.dataset, canvas_size=args.canvas)
+    cfg = trial_config(args.preset, over)
 
     t0 = time.time()
     data = pretrained_sender(cfg, progress=True)
@@ -197,22 +158,10 @@ def cmd_pretrain(args: argparse.Namespace) -> int:
 
 
 def cmd_ceiling(args: argparse.Namespace) -> int:
-    import json
+    from trainables.ceiling import ceiling, format_table  # heavy: torch
 
-    from trainables.ceiling import ceiling, format_table
-    from trainables.config import make_config
-
-    try:
-        updates = sorted({int(u) for u in args.updates.split(",") if u.strip()})
-    except ValueError:
-        raise UserError(f"--updates {args.updates!r}: use integers, e.g. 30,100,300") from None
-    if not updates or updates[0] <= 0:
-        raise UserError(f"--updates {args.updates!r}: use positive integers, e.g. 30,100,300")
-    over = _merge(parse_sets(args.set), dataset=args.dataset)
-    if over.get("dataset") and os.path.isdir(over["dataset"]):
-        over["dataset"] = os.path.abspath(over["dataset"])
-    cfg = make_config(args.preset, **over)
-    _check_dataset(cfg.data.dataset)
+    updates = budgets(args.updates)
+    cfg = trial_config(args.preset, merge_sets(parse_sets(args.set), dataset=args.dataset))
     result = ceiling(cfg, updates)
     print(json.dumps(result) if args.json else format_table(result))
     return 0
@@ -226,7 +175,7 @@ DESCRIPTION = (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="sketchsweep", description=DESCRIPTION)
+    p = CommandParser(prog="sketchsweep", description=DESCRIPTION)
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     q = sub.add_parser("launch", help="run or resume a grid of trials on Ray Tune")
@@ -269,43 +218,21 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--json", action="store_true", help="one JSON object instead of a table")
     q.set_defaults(func=cmd_ceiling)
 
-    # The commands of their own modules: an import error there is an error, not a hidden one.
-    from analysis.cli import add_parser as add_analyze
-    from analysis.compare import add_parser as add_compare
-    from sketchsweep.benchcmd import add_parser as add_bench
-    from sketchsweep.datacmd import add_parsers as add_data
-    from sketchsweep.evalcmd import add_parser as add_evaluate
-
-    add_data(sub)
-    add_analyze(sub)
-    add_compare(sub)
-    add_bench(sub)
-    add_evaluate(sub)
+    # The commands of their own modules, each registering its parser and its handler.
+    datacmd.add_parsers(sub)
+    analyze.add_parser(sub)
+    compare.add_parser(sub)
+    benchcmd.add_parser(sub)
+    evalcmd.add_parser(sub)
     describe(p)
     return p
 
 
-def describe(parser: argparse.ArgumentParser) -> None:
-    """Every command's ``--help`` opens with a whole description: its one-line help, as a
-    sentence, where it has no description of its own (its commands' too)."""
-    for action in parser._actions:
-        if not isinstance(action, argparse._SubParsersAction):
-            continue
-        helps = {a.dest: a.help for a in action._choices_actions}
-        for name, sub in action.choices.items():
-            if not sub.description and helps.get(name):
-                sub.description = helps[name][0].upper() + helps[name][1:] + "."
-            describe(sub)
-
-
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    try:
-        rc = args.func(args)
-    except UserError as e:
-        print(f"error: {' '.join(str(e).split())}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
-    return int(rc or 0)
+    """Parse ``argv`` (default sys.argv) and run its command; returns the exit code, 2 on a
+    UserError (bad arguments too), printed as ``error: <one line>``."""
+    return exit_code(lambda: _dispatch(build_parser().parse_args(argv)))
+
+
+def _dispatch(args: argparse.Namespace) -> int | None:
+    return args.func(args)

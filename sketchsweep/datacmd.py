@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -12,10 +11,10 @@ from typing import TextIO
 import cv2
 import numpy as np
 
+from sketchsweep.checks import check_dataset, check_split_sets
+from sketchsweep.cliargs import parse_sets
 from trainables.config import DataConfig, make_config
 from trainables.data import SPLITS, DataError, Dataset, describe, load_dataset
-from trainables.errors import UserError
-from trainables.mirror import is_uri
 
 THUMB = 48
 """Side of one thumbnail in the contact sheet, in pixels."""
@@ -29,19 +28,11 @@ HEADER = 36
 
 def data_config(dataset: str, sets: list[str] | None = None) -> DataConfig:
     """The data config a trial would have with ``--set key=value`` of the data fields (the
-    split: classes and images per class, the sketch source). A URI is checked first (it is
-    read from its local mirror, trainables.mirror)."""
-    from sketchsweep.cli import parse_sets
-
+    split: classes and images per class, the sketch source). The dataset is checked first as
+    every command checks it (a URI is then read from its local mirror, trainables.mirror)."""
     over = parse_sets(sets)
-    fields = [f.name for f in dataclasses.fields(DataConfig)]
-    for key in over:
-        if key not in fields:
-            raise UserError(f"--set {key}: not a data field: use one of {', '.join(fields[1:])}")
-    if is_uri(dataset):
-        from sketchsweep.checks import check_dataset_uri
-
-        check_dataset_uri(dataset)
+    check_split_sets(over)
+    check_dataset(dataset)
     return make_config("paper", **over, dataset=dataset).data
 
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 
+from sketchsweep import evaluate as ev
+from sketchsweep.cliargs import budgets, parse_sets
 from sketchsweep.evaluate import CROSS_MODES
 from trainables.errors import UserError
 
@@ -73,23 +75,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return q
 
 
-def _updates(text: str | None) -> list[int] | None:
-    if text is None:
-        return None
-    try:
-        out = sorted({int(u) for u in text.split(",") if u.strip()})
-    except ValueError:
-        out = []
-    if not out or out[0] <= 0:
-        raise UserError(f"--updates {text!r}: use positive integers, e.g. 30,100,300")
-    return out
-
-
 def run(args: argparse.Namespace) -> int:
     import torch
-
-    from sketchsweep import evaluate as ev
-    from sketchsweep.cli import parse_sets
 
     if (args.cross or args.newcomer) and (args.dataset or args.set):
         raise UserError("--cross and --newcomer play on the trials' own data: drop --dataset")
@@ -97,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--updates is the budgets of --newcomer: give --newcomer too")
     if args.threads < 1:
         raise UserError(f"--threads {args.threads}: use at least 1")
-    updates = _updates(args.updates)
+    updates = None if args.updates is None else budgets(args.updates)
     before = torch.get_num_threads()
     torch.set_num_threads(args.threads)
     common = {"trials": args.trial, "at": args.at, "out": args.out}

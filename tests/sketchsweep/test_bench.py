@@ -10,9 +10,14 @@ import json
 import pytest
 from sketchsweep_fakes import TINY
 
-from sketchsweep.benchcmd import main
 from sketchsweep.cli import main as cli_main
 from trainables.bench import allpairs_stroke_maps
+
+
+def main(argv: list[str]) -> int:
+    """``sketchsweep bench ARGV`` in-process: its exit code."""
+    return cli_main(["bench", *argv])
+
 
 # Dropout off: the two iterations draw their masks in a different order.
 TOY = ["canvas_size=32", "batch_size=4", "sender_width=8", "curve_samples=8", "feature_dropout=0",

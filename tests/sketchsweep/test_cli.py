@@ -12,10 +12,14 @@ from pathlib import Path
 
 import pytest
 import torch
+import yaml
 from sketchsweep_fakes import TINY, eta_fits
 
-from sketchsweep.cli import main, parse_sets
+from analysis import cli as analysis_cli
+from sketchsweep.cli import main
+from sketchsweep.cliargs import parse_sets
 from sketchsweep.storage import read_parts
+from trainables.config import SETTINGS, unknown_fields
 from trainables.errors import UserError
 
 ROOT = Path(__file__).parents[2]
@@ -78,6 +82,12 @@ def test_parse_sets():
         (["--dataset", "nosuch://b/ds"], "dataset nosuch://b/ds is not readable: Unrecognized"),
         (["--dataset", "FILE"], "is a file, not a folder: set dataset to the folder"),
         (["--seed", "-3"], "seed: -3 is outside its domain: an integer >= 0"),
+        (
+            ["--seed", "x"],
+            "sketchsweep trial: argument --seed: invalid int value: 'x': see "
+            "sketchsweep trial --help",
+        ),
+        (["--set", "dataset="], "dataset is empty: set it to a folder, a URI or emoji40"),
     ],
 )
 def test_trial_argument_errors(tmp_path, capsys, argv, message):
@@ -95,35 +105,90 @@ def test_trial_argument_errors(tmp_path, capsys, argv, message):
     assert not (tmp_path / "out").exists()
 
 
-def test_every_command_refuses_a_dataset_file_with_the_same_line(tmp_path, capsys):
-    """trial, pretrain-sender, ceiling, data info, data sheet and launch (its dry run too)
-    say the same line of a dataset path that is a file, and exit 2 (a grid's error names the
-    grid first, as every grid error does)."""
-    import yaml
+TRIAL = ["trial", "--setting", "complete", "--seed", "0", "--gamma", "0.85"]
 
+
+def _same_line_commands(tmp_path: Path, kind: str) -> tuple[list[list[str]], str]:
+    """Every command that takes the bad value of ``kind``, each given it its own way (an
+    option, ``--set``, a grid's key), and the one line they all refuse it with."""
+    out = ["--out", str(tmp_path / "out")]
+
+    def grid(**keys) -> list[list[str]]:  # a launch and its dry run
+        path = tmp_path / "grid.yaml"
+        path.write_text(yaml.safe_dump({"name": "g", "storage": str(tmp_path / "r"),
+                                        "settings": ["complete"], "seeds": [0], **keys}))  # fmt: skip
+        return [["launch", str(path)], ["launch", str(path), "--dry-run"]]
+
+    def sets(value: str) -> list[list[str]]:  # the commands whose --set takes any field
+        return [[*TRIAL, "--set", value, *out], ["pretrain-sender", "--set", value],
+                ["ceiling", "--set", value], ["bench", "--set", value]]  # fmt: skip
+
+    if kind == "negative seed":
+        trial = [*TRIAL[:3], "--seed", "-3", "--gamma", "0.85", *out]
+        commands = [trial, *sets("seed=-3")[1:], *grid(seeds=[-3])]
+        return commands, "seed: -3 is outside its domain: an integer >= 0"
+    if kind == "gamma outside (0, 1]":
+        trial = [*TRIAL[:5], "--gamma", "1.5", *out]
+        commands = [trial, *sets("gamma=1.5")[1:], *grid(gammas=[1.5])]
+        return commands, "gamma: 1.5 is outside its domain: a number in (0, 1]"
+    if kind == "unknown setting":
+        trial = ["trial", "--setting", "compleat", *TRIAL[3:], *out]
+        commands = [trial, *sets("setting=compleat")[1:], *grid(settings=["compleat"])]
+        return commands, "setting: 'compleat' is not allowed: use one of " + ", ".join(SETTINGS)
+    if kind == "unknown key with a did-you-mean":
+        data = ["--set", "train_clases=5"]
+        commands = [*sets("train_clases=5"), ["data", "info", *data],
+                    ["data", "sheet", *data, "--out", str(tmp_path / "s.png")],
+                    ["evaluate", str(tmp_path / "nowhere"), "--dataset", "emoji40", *data],
+                    *grid(overrides={"train_clases": 5})]  # fmt: skip
+        return commands, unknown_fields(["train_clases"])
+    assert kind == "dataset that is a file"
     bad = tmp_path / "images.zip"
     bad.write_bytes(b"")
-    grid = tmp_path / "grid.yaml"
-    grid.write_text(yaml.safe_dump({"name": "g", "storage": str(tmp_path / "r"),
-                                    "settings": ["complete"], "seeds": [0],
-                                    "dataset": str(bad)}))  # fmt: skip
     data = ["--dataset", str(bad)]
-    commands = [
-        ["trial", "--setting", "complete", "--seed", "0", "--gamma", "0.85", *data,
-         "--out", str(tmp_path / "out")],
-        ["pretrain-sender", *data], ["ceiling", *data], ["data", "info", *data],
-        ["data", "sheet", *data, "--out", str(tmp_path / "s.png")],
-        ["launch", str(grid)], ["launch", str(grid), "--dry-run"],
-    ]  # fmt: skip
-    line = (
+    commands = [[*TRIAL, *data, *out], ["pretrain-sender", *data], ["ceiling", *data],
+                ["bench", "--set", f"dataset={bad}"], ["data", "info", *data],
+                ["data", "sheet", *data, "--out", str(tmp_path / "s.png")],
+                ["evaluate", str(tmp_path / "nowhere"), *data], *grid(dataset=str(bad))]  # fmt: skip
+    return commands, (
         f"dataset {bad} is a file, not a folder: set dataset to the folder that holds the "
         "images (or emoji40, the bundled one)"
     )
+
+
+@pytest.mark.parametrize(
+    "kind",
+    [
+        "negative seed",
+        "gamma outside (0, 1]",
+        "unknown setting",
+        "unknown key with a did-you-mean",
+        "dataset that is a file",
+    ],
+)
+def test_every_command_refuses_a_bad_value_with_the_same_line(tmp_path, capsys, kind):
+    """trial, pretrain-sender, ceiling, bench, data, evaluate and launch (its dry run too)
+    refuse the same bad value with the same line, naming the fix, and exit 2; a grid's line
+    names the grid first (and ``overrides:`` for a key there), as every grid error does."""
+    commands, line = _same_line_commands(tmp_path, kind)
+    grid = tmp_path / "grid.yaml"
     for argv in commands:
         assert main(argv) == 2, argv
         err = capsys.readouterr().err
-        said = err.removeprefix("error: ").removeprefix(f"{grid}: ")
+        said = err.removeprefix("error: ").removeprefix(f"{grid}: ").removeprefix("overrides: ")
         assert said == line + "\n", (argv, err)
+    assert not (tmp_path / "out").exists() and not (tmp_path / "r").exists()
+
+
+def test_analyze_ends_as_every_command(tmp_path, capsys):
+    """``python -m analysis`` (analysis.cli.main) and ``sketchsweep analyze`` print the same
+    one line, a bad argument included, and exit 2."""
+    for argv in ([str(tmp_path / "missing")], [str(tmp_path), "--at", "last"]):
+        assert analysis_cli.main(argv) == 2
+        alone = capsys.readouterr().err
+        assert main(["analyze", *argv]) == 2
+        assert capsys.readouterr().err == alone and alone.startswith("error: "), alone
+        assert alone.count("\n") == 1, alone
 
 
 def test_data_info_of_an_empty_dataset_uri_and_a_wrong_field_is_one_line(tmp_path, capsys):

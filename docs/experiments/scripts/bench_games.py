@@ -19,7 +19,7 @@ import numpy as np
 import pyarrow as pa
 import torch
 
-from sketchsweep.cli import parse_sets
+from sketchsweep.cliargs import parse_sets
 from sketchsweep.storage import GAMES_SCHEMA, _parquet_bytes
 from trainables.bench.measure import sender_bytes
 from trainables.config import make_config
