@@ -76,7 +76,7 @@ def test_crossplay_table_is_rebuilt_from_the_parquet():
                 assert f"| seed {seed} | {cells} |" in PAGE, (seed, cells)
 
 
-CONVENTIONS = DOCS / "results" / "contrast14"
+CONVENTIONS = DOCS / "results" / "contrast"
 
 
 def test_convention_table_is_rebuilt_from_the_analysis():
