@@ -17,7 +17,7 @@ SPLIT_TITLES = {
     "unseen_instance": "unseen instance",
     "unseen_class": "unseen class",
 }
-"""The test splits (trainables.columns.SPLITS) in words, as figures and tables name them."""
+"""The test splits (trainables.results.columns.SPLITS) in words, as figures and tables name them."""
 
 
 def split_title(split: str) -> str:

@@ -22,8 +22,8 @@ import pandas as pd
 
 from analysis.aggregate import split_title
 from analysis.load import NoData, load
-from trainables.columns import SPLITS
 from trainables.errors import UserError
+from trainables.results.columns import SPLITS
 
 VALUES = ("val_acc", "val_steps", "val_wait_first")
 LAST = 5

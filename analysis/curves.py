@@ -14,7 +14,7 @@ import pandas as pd  # noqa: E402
 
 from analysis.aggregate import DEFAULT_GAMMA, label, over_seeds, seeds, setting_rank  # noqa: E402
 from analysis.load import NoData  # noqa: E402
-from trainables import columns  # noqa: E402
+from trainables.results import columns  # noqa: E402
 
 YLABELS = {
     "val_acc": "validation accuracy",

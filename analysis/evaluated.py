@@ -22,8 +22,8 @@ import pandas as pd
 from analysis import crossplay, newcomer, stats, tables
 from analysis.aggregate import label
 from analysis.load import Results, _dtypes, empty, exists, load
-from sketchsweep.storage import join, list_dirs, read_bytes, read_parts, resolve
-from trainables import columns
+from trainables.results import columns
+from trainables.results.storage import join, list_dirs, read_bytes, read_parts, resolve
 
 CROSS_COLUMNS = _dtypes(columns.CROSS_TYPES)
 NEWCOMER_COLUMNS = _dtypes(columns.NEWCOMER_TYPES)

@@ -1,7 +1,8 @@
 """Read an experiment folder (docs/layout.md) into DataFrames, tolerating a sweep that is still writing.
 
 The folder is a local path or a URI (``s3://bucket/prefix/NAME``, ``gs://...``): every file is
-read through sketchsweep.storage's pyarrow filesystem, the launcher's own reader. A part file that cannot be read (truncated, being written) is skipped with a warning naming it; one
+read through trainables.results.storage's pyarrow filesystem, the launcher's own reader. A part
+file that cannot be read (truncated, being written) is skipped with a warning naming it; one
 that vanishes between listing and reading is skipped silently. Nothing is deduplicated:
 ``check_rows`` reports duplicate and missing iterations so that a writer's bug stays visible.
 
@@ -23,10 +24,11 @@ import numpy as np
 import pandas as pd
 import pyarrow.fs as pafs
 
-from sketchsweep.storage import join, list_dirs, list_files, read_bytes, read_parts, resolve
-from trainables import columns
 from trainables.errors import UserError
-from trainables.mirror import is_uri
+from trainables.results import columns
+from trainables.results.files import is_uri
+from trainables.results.storage import join, list_dirs, list_files, read_bytes, read_parts, resolve
+from trainables.results.storage_error import storage_error
 
 _PANDAS = {"str": "str", "int64": "int64", "float64": "float64", "bool": "bool"}  # else object
 
@@ -131,7 +133,7 @@ class Results:
 
 
 def _frame(table: Any, columns: dict[str, str]) -> pd.DataFrame:
-    """A parts table (sketchsweep.storage.read_parts) as a DataFrame of the layout's dtypes,
+    """A parts table (trainables.results.storage.read_parts) as a DataFrame of the layout's dtypes,
     sorted by trial and iteration."""
     if table.num_rows == 0:
         return empty(columns)
@@ -162,8 +164,6 @@ def _read_configs(fs: pafs.FileSystem, folder: str) -> dict[str, dict[str, Any]]
 def exists(path: str | Path) -> bool:
     """Whether ``path`` (a local folder or a URI) is a folder (on object storage: a prefix
     holding objects). A storage that cannot be reached is a UserError."""
-    from sketchsweep.checks import storage_error
-
     try:
         fs, root = resolve(str(path))
         return fs.get_file_info(root).type == pafs.FileType.Directory

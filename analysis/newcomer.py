@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.aggregate import label, setting_rank, split_title
-from trainables.columns import NEWCOMER_SENDERS
+from trainables.results.columns import NEWCOMER_SENDERS
 
 TABLE_COLUMNS = [
     "setting", "gamma", "label", "sender", "k", "updates", "split", "acc_mean", "acc_sd",

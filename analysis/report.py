@@ -21,7 +21,7 @@ from analysis import conventions, curves, evaluated, html, stats, status, tables
 from analysis.aggregate import count, label, setting_rank
 from analysis.load import Results, exists, load
 from trainables.errors import UserError
-from trainables.mirror import is_uri
+from trainables.results.files import is_uri
 
 FIXED_OUTPUTS = [
     "curves.png", "steps.png", "kstep.png", "kstep_ref.png", "table1.csv", "table1.md",

@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.aggregate import at_point, label, setting_rank, split_title
-from trainables.columns import SPLITS
+from trainables.results.columns import SPLITS
 
 LEVEL = 0.95
 RESAMPLES = 10_000

@@ -12,8 +12,8 @@ import math
 
 import pandas as pd
 
+from analysis import sweepstate
 from analysis.load import Results
-from sketchsweep import sweepstate
 
 FINISHED, FAILED, STOPPED, NOT_FINISHED, NEVER, UNKNOWN = (
     "finished", "failed", "stopped", "not finished", "never started", "no config",

@@ -10,7 +10,7 @@ import pandas as pd
 
 from analysis import stats
 from analysis.aggregate import SPLIT_TITLES, at_point, label, sort_settings
-from trainables.columns import SPLITS
+from trainables.results.columns import SPLITS
 
 TABLE1_COLUMNS = [
     "setting", "gamma", "label", "split", "acc_mean", "acc_sd", "acc_ci_low", "acc_ci_high",

@@ -7,58 +7,16 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import uuid
 
 import pyarrow.fs as pafs
 
 from sketchsweep.grid import BUNDLED_DATASETS, Grid, GridError, diff
-from sketchsweep.storage import join, resolve
 from trainables.errors import UserError
 from trainables.layouts import dataset_problem
-from trainables.mirror import is_uri
-
-_CODE = re.compile(r"AWS Error ([A-Z_]+)")
-_DENIED = ("ACCESS_DENIED", "INVALID_ACCESS_KEY_ID", "SIGNATURE_DOES_NOT_MATCH", "FORBIDDEN")
-_CREDENTIALS = (
-    "set AWS_ACCESS_KEY_ID and AWS_SECRET_ACCESS_KEY (or AWS_PROFILE) to a key that may use it"
-)
-
-
-def _first_line(e: BaseException) -> str:
-    text = str(e).strip()
-    return text.splitlines()[0] if text else type(e).__name__
-
-
-def storage_error(uri: str, e: BaseException, write: bool, what: str = "storage") -> str:
-    """One line naming ``uri`` (results ``storage`` or a ``dataset``), what went wrong with it
-    and the fix, from a pyarrow error met while reading (``write`` False) or writing it."""
-    msg = _first_line(e)
-    m = _CODE.search(msg)
-    code = m.group(1) if m else ""
-    if code == "NETWORK_CONNECTION" or "Could not connect" in msg or "resolve host" in msg:
-        endpoint = os.environ.get("AWS_ENDPOINT_URL") or "the provider's default endpoint"
-        return (
-            f"{what} {uri}: cannot reach {endpoint}: start the server or fix AWS_ENDPOINT_URL "
-            "(unset it for AWS itself)"
-        )
-    if code in ("NO_SUCH_BUCKET",) or re.search(r"Bucket '[^']*' not found", msg):
-        return f"{what} {uri}: {_bucket_missing(uri)}"
-    if code in _DENIED:
-        if write:
-            return (
-                f"storage {uri} is read-only for these credentials ({code}): use a prefix "
-                "they may write (s3:PutObject and s3:DeleteObject), or other credentials"
-            )
-        return f"{what} {uri}: the credentials were refused ({code}): {_CREDENTIALS}"
-    if write:
-        return f"{what} {uri} is not writable: {msg}: use a folder this user may write to"
-    return f"{what} {uri} is not readable: {msg}: check the path and its permissions"
-
-
-def _bucket_missing(uri: str) -> str:
-    bucket = uri.split("://", 1)[1].split("/", 1)[0]
-    return f"bucket {bucket} does not exist: create it or fix the bucket's name in the URI"
+from trainables.results.files import is_uri
+from trainables.results.storage import join, resolve
+from trainables.results.storage_error import bucket_missing, storage_error
 
 
 def check_storage(storage: str) -> None:
@@ -74,7 +32,7 @@ def check_storage(storage: str) -> None:
     except Exception as e:
         raise UserError(storage_error(storage, e, write=False)) from None
     if missing:
-        raise UserError(f"storage {storage}: {_bucket_missing(storage)}")
+        raise UserError(f"storage {storage}: {bucket_missing(storage)}")
     try:
         _probe(fs, root)
     except Exception as e:
@@ -113,7 +71,7 @@ def check_dataset_uri(uri: str) -> None:
     except Exception as e:
         raise UserError(storage_error(uri, e, write=False, what="dataset")) from None
     if bucket is not None and bucket.type == pafs.FileType.NotFound:
-        raise UserError(f"dataset {uri}: {_bucket_missing(uri)}")
+        raise UserError(f"dataset {uri}: {bucket_missing(uri)}")
     if not any(i.type == pafs.FileType.File for i in infos):
         raise UserError(f"dataset {uri} holds no files: upload the dataset folder there first")
 

@@ -15,8 +15,7 @@ from typing import Any
 
 from sketchsweep.heartbeat import Heartbeat, say
 from trainables.errors import UserError
-from trainables.files import write_atomic
-from trainables.mirror import is_uri
+from trainables.results.files import is_uri, write_atomic
 
 
 def parse_sets(items: list[str] | None) -> dict[str, str]:
@@ -132,7 +131,7 @@ def _PrintingSink(out: str, name: str, total: int, hb: Heartbeat) -> Any:
     the heartbeat's longest silence (the next two could end after it); meanwhile the
     heartbeat's own line names the iteration under way or the test games being played."""
     from sketchsweep.fmt import duration
-    from sketchsweep.storage import ParquetSink
+    from trainables.results.storage import ParquetSink
 
     class PrintingSink(ParquetSink):
         first: tuple[float, int] | None = None  # (time, iteration) of this run's first trained

@@ -15,7 +15,7 @@ import numpy as np
 from trainables.config import DataConfig, make_config
 from trainables.data import SPLITS, DataError, Dataset, describe, load_dataset
 from trainables.errors import UserError
-from trainables.mirror import is_uri
+from trainables.results.files import is_uri
 
 THUMB = 48
 """Side of one thumbnail in the contact sheet, in pixels."""

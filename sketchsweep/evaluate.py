@@ -22,7 +22,10 @@ import json
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from sketchsweep.storage import (
+from trainables.errors import UserError
+from trainables.results import columns
+from trainables.results.files import write_atomic
+from trainables.results.storage import (
     ParquetSink,
     checkpoint_at,
     checkpoint_iterations,
@@ -34,9 +37,6 @@ from sketchsweep.storage import (
     resolve,
     write_part,
 )
-from trainables import columns
-from trainables.errors import UserError
-from trainables.files import write_atomic
 
 Log = Callable[[str], None]
 CROSS_MODES = ("within", "all")

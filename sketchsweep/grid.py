@@ -29,7 +29,6 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
-from trainables.columns import flat_trial_name
 from trainables.config import (
     SETTING_TABLE,
     TrialConfig,
@@ -40,7 +39,8 @@ from trainables.config import (
     unknown_fields,
 )
 from trainables.errors import UserError
-from trainables.mirror import is_uri
+from trainables.results.columns import flat_trial_name
+from trainables.results.files import is_uri
 
 if TYPE_CHECKING:
     from sketchsweep.search import Search

@@ -15,7 +15,7 @@ import time
 from typing import Any
 
 from sketchsweep.fmt import duration
-from trainables.files import LOCK_NEWS_S, lock_news_s
+from trainables.cache import LOCK_NEWS_S, lock_news_s
 
 HEARTBEAT_S = LOCK_NEWS_S
 """The longest a command stays silent (``$SKETCHSWEEP_HEARTBEAT_S`` overrides it)."""

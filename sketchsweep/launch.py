@@ -44,17 +44,16 @@ from sketchsweep.loggers import TUNE_LOGGERS, LoggedSink, check_loggers, tune_ca
 from sketchsweep.progress import Heartbeat, resume_command, say, summarise
 from sketchsweep.runner import run_stored
 from sketchsweep.search import escape
-from sketchsweep.storage import (
+from trainables.errors import UserError
+from trainables.results.columns import METRIC_COLUMNS, flat_trial_name
+from trainables.results.files import is_uri, write_atomic
+from trainables.results.storage import (
     KEEP_CHECKPOINTS,
     ParquetSink,
     join,
     read_parts,
     resolve,
 )
-from trainables.columns import METRIC_COLUMNS, flat_trial_name
-from trainables.errors import UserError
-from trainables.files import write_atomic
-from trainables.mirror import is_uri
 
 # Tune's own files stay small: no CSV/TensorBoard loggers, and its result.json only of the
 # reports with metrics (tuning.ResultFile): our Parquet has every row. A search's progress

@@ -27,9 +27,9 @@ from typing import Any
 import cv2
 import numpy as np
 
-from trainables.columns import METRIC_COLUMNS
 from trainables.errors import UserError
-from trainables.mirror import is_uri
+from trainables.results.columns import METRIC_COLUMNS
+from trainables.results.files import is_uri
 
 LOGGERS = ("tensorboard", "wandb", "mlflow")
 TUNE_LOGGERS = ("wandb", "mlflow")

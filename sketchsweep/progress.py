@@ -27,10 +27,11 @@ from typing import Any
 
 from ray import tune
 
+from analysis.sweepstate import first_line
 from sketchsweep import heartbeat
-from sketchsweep.fmt import duration, first_line
+from sketchsweep.fmt import duration
 from sketchsweep.heartbeat import HEARTBEAT_S, Heartbeat, doing, heartbeat_s, say  # noqa: F401
-from trainables.columns import flat_trial_name
+from trainables.results.columns import flat_trial_name
 
 WINDOW = 10
 """A trial's speed is measured over its latest this many reports (about a minute of it)."""

@@ -13,8 +13,8 @@ from collections.abc import Callable
 from typing import Any
 
 from sketchsweep.grid import diff
-from sketchsweep.storage import first_unreadable, latest_checkpoint, resolve
 from trainables.errors import UserError
+from trainables.results.storage import first_unreadable, latest_checkpoint, resolve
 
 
 def check_stored_config(exp_dir: str, cfg: Any) -> None:

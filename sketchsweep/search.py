@@ -30,9 +30,9 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from trainables.columns import METRIC_COLUMNS
 from trainables.config import DataConfig, field_names, field_type, unknown_fields
 from trainables.errors import UserError
+from trainables.results.columns import METRIC_COLUMNS
 
 BOUNDS = {"uniform": 2, "loguniform": 2, "randint": 2, "quniform": 3}
 """The distributions over an interval and how many numbers each takes (lo, hi[, q]), as

@@ -28,10 +28,10 @@ from ray.tune.search.repeater import _TrialGroup
 
 from sketchsweep.progress import early_stop
 from sketchsweep.search import Search
-from sketchsweep.storage import join
-from trainables.columns import flat_trial_name
 from trainables.config import coerce
-from trainables.files import write_atomic
+from trainables.results.columns import flat_trial_name
+from trainables.results.files import write_atomic
+from trainables.results.storage import join
 
 DRAWS = 20
 """Draws of a new point before a search whose space is used up ends."""

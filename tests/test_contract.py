@@ -1,4 +1,4 @@
-"""docs/layout.md and the code's results contract (trainables/columns.py) say the same."""
+"""docs/layout.md and the code's results contract (trainables/results/columns.py) say the same."""
 
 from __future__ import annotations
 
@@ -7,8 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from sketchsweep import storage
-from trainables import columns
+from trainables.results import columns, storage
 
 LAYOUT = (Path(__file__).resolve().parents[1] / "docs" / "layout.md").read_text()
 
@@ -29,7 +28,7 @@ def _section(title: str) -> set[str]:
     ],
 )
 def test_layout_storage_and_analysis_name_the_same_columns(section, types, schema):
-    """One list of columns per table (trainables.columns): docs/layout.md names each, storage
+    """One list of columns per table (trainables.results.columns): docs/layout.md names each, storage
     writes exactly them in that order, analysis reads exactly them."""
     from analysis import evaluated, load
 

@@ -24,8 +24,8 @@ from torch import nn
 
 from trainables.config import BACKBONE_INPUTS, BACKBONE_NAMES
 from trainables.errors import UserError
-from trainables.files import atomic_output
 from trainables.frozen import frozen_ops
+from trainables.results.files import atomic_output
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)

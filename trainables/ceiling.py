@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from trainables.columns import SPLITS
 from trainables.config import TrialConfig
 from trainables.receiver import Receiver
+from trainables.results.columns import SPLITS
 
 BUDGETS = (30, 100, 300, 1500)
 """The default budgets of updates (``sketchsweep ceiling`` and ``evaluate --newcomer``)."""

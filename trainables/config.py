@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from trainables.errors import UserError
+from trainables.results.columns import is_eval_point, searched, trial_name
 
 
 @dataclass(frozen=True)
@@ -339,7 +340,7 @@ class TrialConfig:
     the default: float32. Float32 on CPU regardless."""
     searched: str = _text("")
     """The fields a search sampled for this trial, comma-separated ('' outside a search;
-    sketchsweep.search): their values name the trial (trainables.columns.trial_name) and are
+    sketchsweep.search): their values name the trial (trainables.results.columns.trial_name) and are
     columns of its metrics, evals and games rows."""
 
     @property
@@ -349,16 +350,12 @@ class TrialConfig:
 
     @property
     def name(self) -> str:
-        """The trial's name in every path and row (trainables.columns.trial_name)."""
-        from trainables.columns import trial_name
-
+        """The trial's name in every path and row (trainables.results.columns.trial_name)."""
         return trial_name(self.game.setting, self.seed, self.game.gamma, self.point)
 
     @property
     def point(self) -> dict[str, Any]:
         """The searched fields and their values ({} outside a search)."""
-        from trainables.columns import searched
-
         flat = self.to_flat()
         return {k: flat[k] for k in searched(flat)}
 
@@ -380,11 +377,6 @@ class TrialConfig:
             else:
                 out[f.name] = v
         return out
-
-
-def is_eval_point(iteration: int, test_every: int, iterations: int) -> bool:
-    """A trial plays its fixed test games at iteration 0, every ``test_every`` and its last."""
-    return iteration == 0 or iteration % test_every == 0 or iteration == iterations
 
 
 _SECTIONS = {"game": GameConfig, "data": DataConfig, "agent": AgentConfig, "optim": OptimConfig}
@@ -530,8 +522,6 @@ def check(name: str, value: Any) -> None:
 def validate(cfg: TrialConfig) -> None:
     """ConfigError naming the first field of ``cfg`` outside its domain, or a ``searched``
     name that is no field."""
-    from trainables.columns import searched
-
     flat = cfg.to_flat()
     for name, value in flat.items():
         check(name, value)

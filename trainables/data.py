@@ -17,12 +17,12 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from trainables.columns import SPLITS  # re-exported: data.SPLITS
 from trainables.config import SKETCH_METHODS, DataConfig
 from trainables.errors import DataError  # re-exported
 from trainables.layouts import plan_of
-from trainables.mirror import is_uri
 from trainables.pixels import SKETCH_BASE, decode, fit, read_rgb, sketch_of
+from trainables.results.columns import SPLITS  # re-exported: data.SPLITS
+from trainables.results.files import is_uri
 from trainables.splits import EMOJI40_TRAIN, PAPER_TRAIN, PAPER_UNSEEN, Entry, Plan, fingerprint
 from trainables.testgames import NUM_CHOICES, test_games, test_games_path
 

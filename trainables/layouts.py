@@ -10,7 +10,8 @@ from pathlib import Path
 
 from trainables.config import DataConfig
 from trainables.errors import DataError
-from trainables.mirror import is_uri, mirror
+from trainables.mirror import mirror
+from trainables.results.files import is_uri
 from trainables.splits import Plan, Tree, manifest_plan, norm, tree_plan
 
 IMAGE_EXTS = (".jpg", ".jpeg", ".png", ".bmp", ".webp")

@@ -15,9 +15,9 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
-from trainables.columns import METRIC_COLUMNS, SPLITS
 from trainables.config import TrialConfig
 from trainables.record import record_games
+from trainables.results.columns import METRIC_COLUMNS, SPLITS
 from trainables.trainable import Trial, resolve_device
 
 

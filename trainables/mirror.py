@@ -16,17 +16,13 @@ from pathlib import Path
 
 import pyarrow.fs as pafs
 
+from trainables.cache import cache_dir
 from trainables.errors import DataError
-from trainables.files import atomic_output, cache_dir, write_atomic
+from trainables.results.files import atomic_output, write_atomic
 
 INDEX = ".sketchsweep-mirror.json"
 """The mirror's record of each file's source size and modification time."""
 CHUNK = 1 << 20
-
-
-def is_uri(path: str) -> bool:
-    """Whether ``path`` is a URI (``s3://...``, ``gs://...``) rather than a local path."""
-    return "://" in path
 
 
 def mirror_path(uri: str) -> Path:

@@ -14,8 +14,8 @@ same initial weights and the same games, so the two rows differ only by the send
 from __future__ import annotations
 
 from trainables.ceiling import MEASURED, ceiling
-from trainables.columns import NEWCOMER_SENDERS
 from trainables.pairs import Pair
+from trainables.results.columns import NEWCOMER_SENDERS
 
 
 def newcomer(pair: Pair, pretrained: dict | bytes, updates: list[int], dataset=None) -> list[dict]:

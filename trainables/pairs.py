@@ -20,10 +20,10 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from trainables.columns import SPLITS
 from trainables.config import DataConfig, TrialConfig, from_flat
 from trainables.data import Dataset, Split, load_dataset, test_games
 from trainables.errors import DataError
+from trainables.results.columns import SPLITS
 from trainables.splits import norm
 from trainables.trainable import Trial
 

@@ -26,8 +26,9 @@ import torch
 import torch.nn.functional as F
 
 from trainables.agents import make_renderer, make_sender
+from trainables.cache import cache_dir, lock_news_s
 from trainables.config import AgentConfig, TrialConfig
-from trainables.files import cache_dir, lock_news_s, write_atomic
+from trainables.results.files import write_atomic
 from trainables.sender import coord_planes, sender_planes
 
 KEY_FIELDS = (

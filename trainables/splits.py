@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from trainables.columns import SPLITS
 from trainables.config import DataConfig
 from trainables.errors import DataError
+from trainables.results.columns import SPLITS
 
 # Appendix A of the paper. Sketchy has every one of these classes.
 PAPER_TRAIN = (

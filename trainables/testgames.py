@@ -10,8 +10,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from trainables.cache import cache_dir
 from trainables.errors import DataError
-from trainables.files import cache_dir, write_atomic
+from trainables.results.files import write_atomic
 from trainables.splits import seeded_rng
 
 if TYPE_CHECKING:

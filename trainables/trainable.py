@@ -15,9 +15,9 @@ import numpy as np
 import torch
 
 from trainables.agents import build_agents, features, to_tensor_images
-from trainables.columns import KSTEPS, SPLITS
 from trainables.config import TrialConfig
 from trainables.game import Batch, Play, Rollout, rollout
+from trainables.results.columns import KSTEPS, SPLITS
 from trainables.surrogate import (
     WaitRule,
     reinforce_cumulative,

@@ -12,8 +12,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from analysis.load import EVALS_COLUMNS, METRICS_COLUMNS
-from sketchsweep.storage import GAMES_SCHEMA
-from trainables.columns import (
+from trainables.results.columns import (
     METRIC_COLUMNS,
     SPLITS,
     metrics_part,
@@ -21,6 +20,7 @@ from trainables.columns import (
     sketch_file,
     trial_name,
 )
+from trainables.results.storage import GAMES_SCHEMA
 
 N_CLASSES, PER_CLASS, SIDE = 6, 6, 16
 CLASS_NAMES = [f"class{i}" for i in range(N_CLASSES)]
@@ -275,8 +275,8 @@ def write_crossplay(root: Path, trials: list[tuple[str, float, int]], iteration:
     """crossplay/ parts (docs/layout.md) of every sender with every receiver of ``trials``
     ((setting, gamma, seed) each), ``cross_acc`` of their seeds, steps 1 + seed / 10 of the
     sender; a pair across settings plays at 0.2 below."""
-    from sketchsweep.storage import write_part
-    from trainables.columns import cross_part
+    from trainables.results.columns import cross_part
+    from trainables.results.storage import write_part
 
     for s in trials:
         for r in trials:
@@ -301,7 +301,7 @@ def newcomer_acc(sender: str, seed: int, updates: int, split: str) -> float:
 def write_newcomer(root: Path, setting: str, seeds, iteration: int = 40, k: int = 2) -> Path:
     """newcomer/ parts of ``setting`` (gamma 0.85): k = 1..``k``, budgets 10 and 100, the
     accuracy ``newcomer_acc`` at k = ``k`` and 0 below it."""
-    from sketchsweep.storage import write_part
+    from trainables.results.storage import write_part
 
     for seed in seeds:
         trial = trial_name(setting, seed, 0.85)

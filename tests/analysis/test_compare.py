@@ -8,7 +8,7 @@ from analysis_fakes import eval_acc, make_experiment, metric_value
 
 from analysis.compare import runs, summary
 from sketchsweep.cli import main
-from trainables.columns import SPLITS
+from trainables.results.columns import SPLITS
 
 
 @pytest.fixture

@@ -15,7 +15,7 @@ from test_analyze import HOOKS
 
 from analysis import cli, crossplay, evaluated, newcomer
 from analysis.load import EVALS_COLUMNS
-from trainables.columns import point_part
+from trainables.results.columns import point_part
 
 SEEDS = (0, 1, 2)
 BOTH = [(s, 0.85, seed) for s in ("complete", "max-step") for seed in SEEDS]

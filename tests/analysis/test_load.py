@@ -81,7 +81,7 @@ def test_sketches(experiment):
 
 
 def test_a_part_that_vanishes_while_reading_is_skipped_silently(experiment, monkeypatch):
-    from sketchsweep import storage
+    from trainables.results import storage
 
     listed = storage._list
     gone = experiment / "metrics" / "max-step_s2_g0.85__0000001-0000010.parquet"

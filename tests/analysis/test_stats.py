@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from analysis import stats
-from trainables.columns import EVAL_TYPES, SPLITS, trial_name
+from trainables.results.columns import EVAL_TYPES, SPLITS, trial_name
 
 
 def test_bootstrap_interval_collapses_when_seeds_agree():

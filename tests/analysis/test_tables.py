@@ -8,7 +8,7 @@ from analysis_fakes import eval_acc
 
 from analysis.load import load
 from analysis.tables import cell, table1, to_markdown, write_csv
-from trainables.columns import point_part
+from trainables.results.columns import point_part
 
 
 def test_table1_at_the_last_point(experiment):

@@ -13,7 +13,7 @@ from pathlib import Path
 import pandas as pd
 import pyarrow.fs as pafs
 
-from sketchsweep.storage import part_names, read_parts
+from trainables.results.storage import part_names, read_parts
 
 
 def free_port() -> int:

@@ -15,8 +15,8 @@ import torch
 from sketchsweep_fakes import TINY, eta_fits
 
 from sketchsweep.cli import main, parse_sets
-from sketchsweep.storage import read_parts
 from trainables.errors import UserError
+from trainables.results.storage import read_parts
 
 ROOT = Path(__file__).parents[2]
 

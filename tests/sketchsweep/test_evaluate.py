@@ -22,8 +22,8 @@ from sketchsweep_fakes import TINY
 from analysis import cli as analysis_cli
 from analysis.conventions import pixel_features
 from sketchsweep.cli import main, run_one
-from sketchsweep.storage import checkpoint_iterations, read_parts
 from trainables.config import make_config
+from trainables.results.storage import checkpoint_iterations, read_parts
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "trainables"))
 from dataset_fakes import make_manifest, make_reference, make_sketchy  # noqa: E402

@@ -255,7 +255,7 @@ def test_grid_yaml_round_trip(write_grid):
 
 
 def test_trial_names_are_distinct_and_follow_the_contract():
-    from trainables.columns import trial_name
+    from trainables.results.columns import trial_name
 
     grid = parse({"name": "n", "settings": list(SETTINGS), "seeds": [0, 12], "gammas": [1, 0.95]})
     names = [cfg.name for cfg in grid.trials()]

@@ -8,9 +8,10 @@ import json
 import pytest
 
 from sketchsweep.runner import check_stored_config
-from sketchsweep.storage import ParquetSink, checkpoint_at, checkpoint_iterations
-from trainables.config import is_eval_point, make_config
+from trainables.config import make_config
 from trainables.errors import UserError
+from trainables.results.columns import is_eval_point
+from trainables.results.storage import ParquetSink, checkpoint_at, checkpoint_iterations
 
 T = "complete_s1_g0.85"
 

@@ -28,7 +28,7 @@ from analysis.status import trial_status
 from sketchsweep import launch as launch_mod
 from sketchsweep.cli import main
 from sketchsweep.grid import load
-from sketchsweep.storage import read_parts
+from trainables.results.storage import read_parts
 
 ROOT = Path(__file__).parents[2]
 

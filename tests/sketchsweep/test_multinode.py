@@ -23,7 +23,7 @@ from sketchsweep_fakes import TINY
 
 from sketchsweep import launch as launch_mod
 from sketchsweep.grid import load
-from sketchsweep.storage import part_names
+from trainables.results.storage import part_names
 
 ROOT = Path(__file__).parents[2]
 ITERS = 12

@@ -21,7 +21,7 @@ from sketchsweep_fakes import TINY
 
 from sketchsweep import launch as launch_mod
 from sketchsweep import progress as pg
-from sketchsweep.storage import ParquetSink, read_parts
+from trainables.results.storage import ParquetSink, read_parts
 
 ROOT = Path(__file__).parents[2]
 HEARTBEAT = 3.0

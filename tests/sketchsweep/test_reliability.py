@@ -24,7 +24,7 @@ from sketchsweep_fakes import TINY
 
 from sketchsweep import launch as launch_mod
 from sketchsweep.cli import main
-from sketchsweep.storage import StorageWarning, first_unreadable, read_parts
+from trainables.results.storage import StorageWarning, first_unreadable, read_parts
 
 ITERS = 15
 # Real trials of ~3 s: 15 iterations, a checkpoint every 3, tests at 0, 6, 12 and 15.

@@ -22,7 +22,7 @@ from s3_server import assert_exact, free_port, moto_auth
 from sketchsweep import launch as launch_mod
 from sketchsweep.cli import main
 from sketchsweep.grid import load
-from sketchsweep.storage import join, part_names, read_parts, resolve
+from trainables.results.storage import join, part_names, read_parts, resolve
 
 FAKE = {**fakes.TINY, "iterations": 6, "flush_every": 2, "test_every": 3, "val_every": 2}
 
@@ -165,7 +165,7 @@ def test_driver_killed_mid_sweep_on_s3_is_resumed_exactly(
 
 
 def test_analyze_s3_writes_a_local_folder_by_default(s3, tmp_path, monkeypatch, capsys):
-    from sketchsweep.storage import ParquetSink
+    from trainables.results.storage import ParquetSink
 
     sink = ParquetSink(f"{s3}/p/tiny", "complete_s0_g0.85")
     sink.start(0, {"setting": "complete", "seed": 0, "gamma": 0.85, "iterations": 2})

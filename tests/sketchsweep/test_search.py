@@ -22,7 +22,7 @@ from sketchsweep_fakes import FAKE, TINY
 
 from sketchsweep import launch as launch_mod
 from sketchsweep.cli import main
-from sketchsweep.storage import read_parts
+from trainables.results.storage import read_parts
 
 ROOT = Path(__file__).parents[2]
 ASHA = {
@@ -205,7 +205,7 @@ def test_real_trials_of_a_search_carry_their_point(write_grid, tmp_path, toy_dat
         assert table.columns[5] == "wait_bias" and table["wait_bias"].between(-4, 0).all()
     from ray import tune
 
-    from trainables.columns import flat_trial_name
+    from trainables.results.columns import flat_trial_name
 
     m = read_parts(str(exp)).to_pandas()
     for trial in tune.ExperimentAnalysis(str(exp)).trials:  # escape: the best val_acc - 0.5

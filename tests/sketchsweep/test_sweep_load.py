@@ -17,8 +17,8 @@ from sketchsweep_fakes import TINY
 from sketchsweep import launch as launch_mod
 from sketchsweep.cli import main, run_one
 from sketchsweep.grid import load
-from sketchsweep.storage import read_parts
 from trainables.config import SETTINGS
+from trainables.results.storage import read_parts
 
 SEEDS = [0, 1, 2, 3]
 # The smallest trials: 16 px canvas, 3 iterations, one checkpoint, 8-d projections.

@@ -87,8 +87,8 @@ def read_state(path: str) -> bytes:
     experiment folder holding one trial (its newest intact checkpoint)."""
     from pathlib import Path
 
-    from trainables.columns import CHECKPOINT_FILE
     from trainables.errors import UserError
+    from trainables.results.columns import CHECKPOINT_FILE
 
     p = Path(path)
     if p.is_file():

@@ -20,11 +20,11 @@ import pyarrow as pa
 import torch
 
 from sketchsweep.cli import parse_sets
-from sketchsweep.storage import GAMES_SCHEMA, _parquet_bytes
 from trainables.bench.measure import sender_bytes
 from trainables.config import make_config
 from trainables.data import SPLITS, test_games
 from trainables.record import record_games
+from trainables.results.storage import GAMES_SCHEMA, _parquet_bytes
 from trainables.trainable import Trial
 
 

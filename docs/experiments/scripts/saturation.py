@@ -17,8 +17,8 @@ import sys
 
 import torch
 
-from sketchsweep.storage import latest_checkpoint
 from trainables.config import make_config
+from trainables.results.storage import latest_checkpoint
 from trainables.trainable import Trial
 
 ROWS = ("sender_norm", "backbone_input", "scale_logits", "backbone")

@@ -25,10 +25,10 @@ import json
 
 import torch
 
-from sketchsweep.storage import join, latest_checkpoint, list_files, resolve
-from trainables import columns
 from trainables.config import from_flat
 from trainables.game import Play, rollout
+from trainables.results import columns
+from trainables.results.storage import join, latest_checkpoint, list_files, resolve
 from trainables.trainable import Trial
 
 

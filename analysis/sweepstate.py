@@ -19,11 +19,19 @@ from typing import Any
 
 import pyarrow.fs as pafs
 
-from sketchsweep.fmt import first_line
-from sketchsweep.storage import join, list_files, read_bytes, resolve
-from trainables.columns import flat_trial_name, trial_name
+from trainables.results.columns import flat_trial_name, trial_name
+from trainables.results.storage import join, list_files, read_bytes, resolve
 
 STATE_PREFIX = "experiment_state-"
+
+
+def first_line(error: Any) -> str:
+    """The line of a (Ray-wrapped) trial error, or of its error.txt, that names the cause."""
+    if error is None:
+        return ""
+    lines = [ln.strip() for ln in str(error).strip().splitlines() if ln.strip()]
+    # Ray appends the original exception as the last line ("ValueError: ..."): prefer it.
+    return lines[-1] if lines else type(error).__name__
 
 
 @dataclass(frozen=True)

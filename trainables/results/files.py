@@ -1,5 +1,5 @@
-"""Files on disk or in object storage: the cache root, how often a process waiting on a
-cached file's lock says so, and the one way a file is written.
+"""Files on disk or in object storage: whether a path is a URI, and the one way a file is
+written.
 
 Every file sketchsweep writes (a Parquet part, a checkpoint, a cached sender, the fixed test
 games, a downloaded backbone, a mirrored dataset) goes through ``atomic_output``: it is written
@@ -18,20 +18,9 @@ from pathlib import Path
 import pyarrow.fs as pafs
 
 
-def cache_dir() -> Path:
-    """Root of sketchsweep's caches: ``$SKETCHSWEEP_CACHE`` or ``~/.cache/sketchsweep``."""
-    env = os.environ.get("SKETCHSWEEP_CACHE")
-    return Path(env).expanduser() if env else Path.home() / ".cache" / "sketchsweep"
-
-
-LOCK_NEWS_S = 30.0
-"""How often a process waiting for another's pretraining of the same sender (the cached
-sender's file lock) says so; the launcher's and ``trial``'s longest silence too
-(``$SKETCHSWEEP_HEARTBEAT_S`` overrides both)."""
-
-
-def lock_news_s() -> float:
-    return float(os.environ.get("SKETCHSWEEP_HEARTBEAT_S", LOCK_NEWS_S))
+def is_uri(path: str) -> bool:
+    """Whether ``path`` is a URI (``s3://...``, ``gs://...``) rather than a local path."""
+    return "://" in path
 
 
 @contextmanager

@@ -24,10 +24,8 @@ import pyarrow.compute as pc
 import pyarrow.fs as pafs
 import pyarrow.parquet as pq
 
-from trainables import columns
-from trainables.config import is_eval_point
-from trainables.files import write_atomic
-from trainables.mirror import is_uri
+from trainables.results import columns
+from trainables.results.files import is_uri, write_atomic
 
 _ARROW = {
     "str": pa.string(), "int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_(),
@@ -43,12 +41,10 @@ def _schema(types: dict[str, str]) -> pa.Schema:
 
 def with_point(schema: pa.Schema, point: dict[str, Any]) -> pa.Schema:
     """``schema`` with a column per searched field of ``point`` after the key columns, typed
-    as the field (``columns.FIELD_TYPES``)."""
-    from trainables.config import field_type
-
+    as its value (``columns.FIELD_TYPES``: a config's values have their field's type)."""
     at = len(columns.KEY_TYPES)
-    for i, name in enumerate(point):
-        kind = _ARROW[columns.FIELD_TYPES[field_type(name)]]
+    for i, (name, value) in enumerate(point.items()):
+        kind = _ARROW[columns.FIELD_TYPES[type(value)]]
         schema = schema.insert(at + i, pa.field(name, kind))
     return schema
 
@@ -166,7 +162,7 @@ class ParquetSink:
         }
         if config.get("keep_eval_checkpoints"):
             every, last = int(config["test_every"]), int(config["iterations"])
-            self._kept = lambda it: is_eval_point(it, every, last)
+            self._kept = lambda it: columns.is_eval_point(it, every, last)
         self._truncate_metrics(iteration)
         for folder in ("evals", "games"):
             for name in _list(self.fs, self._path(folder)):

@@ -1,6 +1,6 @@
 """The results contract (docs/layout.md, checked by tests/test_contract.py): the test splits,
 the k of the probes, the trial name, every column and its type, and every file name of an
-experiment. sketchsweep.storage writes through it and analysis.load reads through it; no
+experiment. trainables.results.storage writes through it and analysis.load reads through it; no
 torch or pyarrow import."""
 
 import hashlib
@@ -35,6 +35,12 @@ def flat_trial_name(flat: dict) -> str:
     """The trial name of a flat config (``TrialConfig.to_flat()``, or Tune's copy of it)."""
     point = {k: flat[k] for k in searched(flat)}
     return trial_name(flat["setting"], flat["seed"], flat["gamma"], point)
+
+
+def is_eval_point(iteration: int, test_every: int, iterations: int) -> bool:
+    """A trial plays its fixed test games (its evals/ and games/ parts) at iteration 0, every
+    ``test_every`` and its last."""
+    return iteration == 0 or iteration % test_every == 0 or iteration == iterations
 
 
 METRIC_COLUMNS = (

@@ -9,8 +9,8 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from sketchsweep import storage
-from sketchsweep.storage import (
+from trainables.results import storage
+from trainables.results.storage import (
     METRICS_SCHEMA,
     ParquetSink,
     StorageWarning,
