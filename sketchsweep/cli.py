@@ -13,7 +13,7 @@ import sys
 import time
 from typing import Any
 
-from sketchsweep.heartbeat import Heartbeat, say
+from sketchsweep.heartbeat import Heartbeat, PrintingSink, say
 from trainables.errors import UserError
 from trainables.results.files import is_uri, write_atomic
 
@@ -102,6 +102,7 @@ def _run_one(cfg: Any, out: str, hb: Heartbeat) -> int:
     from sketchsweep.grid import check_batch
     from sketchsweep.runner import check_stored_config, run_stored
     from trainables.pretrain import pretrained_sender
+    from trainables.results.storage import ParquetSink
 
     name = cfg.name
     check_batch(cfg)
@@ -110,10 +111,10 @@ def _run_one(cfg: Any, out: str, hb: Heartbeat) -> int:
     torch.set_num_threads(cfg.threads)
     hb.doing(f"loading the dataset and the pretrained sender of {name}", tell=False)
     sender = pretrained_sender(cfg, progress=True, log=say)
-    sink = _PrintingSink(out, name, cfg.optim.iterations, hb)
+    sinks = [ParquetSink(out, name), PrintingSink(name, cfg.optim.iterations, hb)]
     hb.doing(f"setting up {name}: its agents and test games", tell=False)
     try:
-        summary = run_stored(cfg, out, sink, sender_init=sender, log=say)
+        summary = run_stored(cfg, out, sinks, sender_init=sender, log=say)
     except RuntimeError as e:  # TrainingDiverged and friends: the results so far are kept
         hb.stop()
         print(f"error: {name} failed: {' '.join(str(e).split())}", file=sys.stderr)
@@ -123,58 +124,6 @@ def _run_one(cfg: Any, out: str, hb: Heartbeat) -> int:
     shown = ", ".join(f"{k} {summary[k]:.3f}" for k in keys)
     print(f"{name}: done{': ' + shown if shown else ''}", flush=True)
     return 0
-
-
-def _PrintingSink(out: str, name: str, total: int, hb: Heartbeat) -> Any:
-    """A ParquetSink that says where its trial is through the heartbeat ``hb``: a line at
-    every checkpoint, and between checkpoints at the last iteration's end that comes before
-    the heartbeat's longest silence (the next two could end after it); meanwhile the
-    heartbeat's own line names the iteration under way or the test games being played."""
-    from sketchsweep.fmt import duration
-    from trainables.results.storage import ParquetSink
-
-    class PrintingSink(ParquetSink):
-        first: tuple[float, int] | None = None  # (time, iteration) of this run's first trained
-        ended: float | None = None  # when the latest iteration ended (None: tests since)
-        took = 0.0  # how long the latest iteration took
-
-        def progress(self, iteration: int, doing: str) -> None:
-            now = time.monotonic()
-            if doing == "testing":
-                if iteration == 0:
-                    hb.say(f"{name}: playing the iteration-0 test games")
-                hb.doing(f"playing the test games of {name} at iteration {iteration}", tell=False)
-                self.ended = None
-                return
-            if self.first is None:
-                self.first = (now, iteration)
-            if self.ended is not None:
-                self.took = now - self.ended
-            self.ended = now
-            if hb.silence() + 2 * self.took >= hb.every:  # before the heartbeat would speak
-                hb.say(self.line(iteration))
-            hb.doing(f"training {name}, on iteration {iteration + 1}/{total}", tell=False)
-
-        def checkpoint(self, state: bytes, iteration: int, last: dict) -> None:
-            super().checkpoint(state, iteration, last)
-            hb.say(self.line(iteration, last))
-
-        def line(self, iteration: int, last: dict | None = None) -> str:
-            """``<trial> <iteration>/<total> <train_acc ...> (<it/s>, ETA <time left>)``: the
-            speed over this run's iterations since its first (its iteration-0 tests left out,
-            the later ones in, as they recur)."""
-            vals = "".join(
-                f" {k} {last[k]:.3f}"
-                for k in ("train_acc", "val_acc", "val_steps")
-                if isinstance((last or {}).get(k), (int, float))
-            )
-            speed = "speed not measured yet"
-            if self.first is not None and iteration > self.first[1]:
-                rate = (iteration - self.first[1]) / max(time.monotonic() - self.first[0], 1e-9)
-                speed = f"{rate:.2f} it/s, ETA {duration((total - iteration) / rate)}"
-            return f"{name} {iteration}/{total}{vals} ({speed})"
-
-    return PrintingSink(out, name)
 
 
 def cmd_pretrain(args: argparse.Namespace) -> int:

@@ -3,8 +3,9 @@
 ``Heartbeat``: while inside ``with`` (a ``launch``, a ``trial``), a thread prints what the
 command is doing whenever nothing else was said for ``heartbeat_s()`` seconds (30;
 ``$SKETCHSWEEP_HEARTBEAT_S`` overrides it): starting Ray, pretraining a sender, a trial's
-test games, ... ``say`` is how the command speaks meanwhile. Ray-free: ``trial`` runs
-without Ray, and this starts before torch is imported.
+test games, ... ``say`` is how the command speaks meanwhile. ``PrintingSink``: the sink through
+which ``trial`` says where its trial is. Ray-free: ``trial`` runs without Ray, and this starts
+before torch is imported.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from typing import Any
 
 from sketchsweep.fmt import duration
 from trainables.cache import LOCK_NEWS_S, lock_news_s
+from trainables.results.sink import Sink
 
 HEARTBEAT_S = LOCK_NEWS_S
 """The longest a command stays silent (``$SKETCHSWEEP_HEARTBEAT_S`` overrides it)."""
@@ -120,3 +122,51 @@ class Heartbeat:
 def current() -> Heartbeat | None:
     """The heartbeat running now, if any."""
     return _current
+
+
+class PrintingSink(Sink):
+    """Says where trial ``name`` (of ``total`` iterations) is through the heartbeat ``hb``: a
+    line at every checkpoint, and between checkpoints at the last iteration's end that comes
+    before the heartbeat's longest silence (the next two could end after it); meanwhile the
+    heartbeat's own line names the iteration under way or the test games being played."""
+
+    def __init__(self, name: str, total: int, hb: Heartbeat) -> None:
+        self.name, self.total, self.hb = name, total, hb
+        self.first: tuple[float, int] | None = None  # (time, iteration): this run's first trained
+        self.ended: float | None = None  # when the latest iteration ended (None: tests since)
+        self.took = 0.0  # how long the latest iteration took
+
+    def progress(self, iteration: int, doing: str) -> None:
+        now, name, hb = time.monotonic(), self.name, self.hb
+        if doing == "testing":
+            if iteration == 0:
+                hb.say(f"{name}: playing the iteration-0 test games")
+            hb.doing(f"playing the test games of {name} at iteration {iteration}", tell=False)
+            self.ended = None
+            return
+        if self.first is None:
+            self.first = (now, iteration)
+        if self.ended is not None:
+            self.took = now - self.ended
+        self.ended = now
+        if hb.silence() + 2 * self.took >= hb.every:  # before the heartbeat would speak
+            hb.say(self.line(iteration))
+        hb.doing(f"training {name}, on iteration {iteration + 1}/{self.total}", tell=False)
+
+    def checkpoint(self, state: bytes, iteration: int, last: dict) -> None:
+        self.hb.say(self.line(iteration, last))
+
+    def line(self, iteration: int, last: dict | None = None) -> str:
+        """``<trial> <iteration>/<total> <train_acc ...> (<it/s>, ETA <time left>)``: the
+        speed over this run's iterations since its first (its iteration-0 tests left out,
+        the later ones in, as they recur)."""
+        vals = "".join(
+            f" {k} {last[k]:.3f}"
+            for k in ("train_acc", "val_acc", "val_steps")
+            if isinstance((last or {}).get(k), (int, float))
+        )
+        speed = "speed not measured yet"
+        if self.first is not None and iteration > self.first[1]:
+            rate = (iteration - self.first[1]) / max(time.monotonic() - self.first[0], 1e-9)
+            speed = f"{rate:.2f} it/s, ETA {duration((self.total - iteration) / rate)}"
+        return f"{self.name} {iteration}/{self.total}{vals} ({speed})"

@@ -5,9 +5,10 @@ Everything that can be checked is checked before a trial starts, and by a dry ru
 enough for the splits, grid unchanged since the first launch, each trial's resources on some
 node; a dry run on a machine that could not run the trials (examples/paper.yaml's GPUs on a
 laptop) lists them and warns. A local instance listens on loopback only. Senders are pretrained
-once per distinct sender in the driver and handed to trials as bytes. Each trial writes its
-results through a ParquetSink and reports to Tune at checkpoints and, between them, where it
-is (its iteration, every ``REPORT_S``; metrics and results unchanged). The launch is never
+once per distinct sender in the driver and handed to trials as bytes. Each trial hands its
+results to a list of sinks: a ParquetSink stores them, a TuneSink reports to Tune at
+checkpoints and, between them, where the trial is (its iteration, every ``REPORT_S``; metrics
+and results unchanged), and the grid's TensorBoard logger writes its events. The launch is never
 silent for longer than ``progress.HEARTBEAT_S`` (README, "Watching a sweep"). Relaunching
 restores the Tune experiment: finished trials are not rerun, unfinished and failed ones
 continue from their last checkpoint (README, "What happens when things fail").
@@ -40,13 +41,14 @@ from sketchsweep.checks import (  # noqa: F401 (check_storage: also sketchsweep.
     local_resources,
 )
 from sketchsweep.grid import Grid, GridError, load, sender_name
-from sketchsweep.loggers import TUNE_LOGGERS, LoggedSink, check_loggers, tune_callbacks
+from sketchsweep.loggers import TUNE_LOGGERS, check_loggers, trial_loggers, tune_callbacks
 from sketchsweep.progress import Heartbeat, resume_command, say, summarise
 from sketchsweep.runner import run_stored
 from sketchsweep.search import escape
 from trainables.errors import UserError
 from trainables.results.columns import METRIC_COLUMNS, flat_trial_name
 from trainables.results.files import is_uri, write_atomic
+from trainables.results.sink import Sink
 from trainables.results.storage import (
     KEEP_CHECKPOINTS,
     ParquetSink,
@@ -340,38 +342,42 @@ def _finite(row: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-class TuneSink(ParquetSink):
-    """ParquetSink whose checkpoints are also reported to Tune (a marker naming the iteration;
-    the state itself stays in the experiment's checkpoints/); each checkpoint's report carries
-    ``start_iteration``, where this run of the trial began (for its speed).
+class TuneSink(Sink):
+    """What Tune is told of a trial: its checkpoints (a marker naming the iteration; the state
+    itself is stored in the experiment's checkpoints/ by the ParquetSink before this one in
+    the trial's sinks), each checkpoint's report carrying ``start_iteration``, where this run
+    of the trial began (for its speed).
     With ``every_row`` (the driver's W&B or MLflow loggers are on), every metrics row is
     reported too, just before the checkpoint that follows it, so Tune's callbacks see each
     iteration; without it, only the checkpoints are, and between them where the trial is
     (``progress``): its ``iteration`` (restored or 0) when it starts, before its test games,
     and at least every ``REPORT_S`` (no checkpoint, no metrics: nothing stored changes). With
-    ``every_row`` those are left out, so that the loggers' steps stay the iterations."""
-
-    reported: dict[str, Any] = {}
-    start_iteration = 0
-    doing: str | None = None
-    told = -math.inf
+    ``every_row`` those are left out, so that the loggers' steps stay the iterations.
+    With ``search``, each validation is reported to the search's scheduler with its escape
+    score, from the best ``val_acc`` so far, the rows stored before a resume (under
+    ``exp_dir``, read, never written) included."""
 
     def __init__(
         self, exp_dir: str, trial: str, every_row: bool = False, search: bool = False
     ) -> None:
-        super().__init__(exp_dir, trial)
-        self.every_row, self.pending = every_row, []
+        self.exp_dir, self.trial, self.every_row = exp_dir, trial, every_row
+        self.pending: list[dict[str, Any]] = []  # rows to report at the next checkpoint
         self.row: dict[str, Any] = {}  # the last metrics row handed over
         self.best = -math.inf  # the best val_acc so far (the search's escape)
+        self.reported: dict[str, Any] = {}  # the last checkpoint's report
+        self.start_iteration = 0
+        self.doing: str | None = None  # what the last progress report said, and when
+        self.told = -math.inf
         # A search's scheduler ranks each validation: the loop reports them (Sink).
         self.validation = self._validation if search else None
 
     def start(self, iteration: int, config: dict[str, Any]) -> None:
         self.start_iteration, self.pending = iteration, []
-        super().start(iteration, config)
         if self.validation is not None:  # the rows before a resume, as the trial saw them
-            val = read_parts(self.exp_dir, trial=self.trial)["val_acc"].to_pylist()
-            self.best = max([v for v in val if v is not None and v == v], default=-math.inf)
+            stored = read_parts(self.exp_dir, trial=self.trial)
+            its, val = stored["iteration"].to_pylist(), stored["val_acc"].to_pylist()
+            before = [v for i, v in zip(its, val) if i <= iteration and v is not None and v == v]
+            self.best = max(before, default=-math.inf)
         self.progress(iteration, "starting")
 
     def progress(self, iteration: int, doing: str) -> None:
@@ -387,7 +393,6 @@ class TuneSink(ParquetSink):
         )
 
     def metrics(self, rows: list[dict[str, Any]]) -> None:
-        super().metrics(rows)
         if self.every_row:
             self.pending += rows
         for r in rows:
@@ -427,25 +432,12 @@ class TuneSink(ParquetSink):
         metrics["iteration"] = iteration
         metrics["start_iteration"] = self.start_iteration
         self.reported = metrics
-        super().checkpoint(state, iteration, last)  # the state: checkpoints/<trial>/ in storage
         meta = {"iteration": iteration, "sha256": hashlib.sha256(state).hexdigest()}
         with tempfile.TemporaryDirectory(prefix="sks-ckpt-") as d:
             with open(os.path.join(d, TUNE_MARKER), "w") as f:
                 json.dump(meta, f)
             tune.report(metrics, checkpoint=tune.Checkpoint.from_directory(d))
         self.told = time.monotonic()
-
-
-class _LoggedSink(LoggedSink):
-    """LoggedSink that hands the trial's progress, and a search's validations, on to its
-    sink (a TuneSink)."""
-
-    def progress(self, iteration: int, doing: str) -> None:
-        self.sink.progress(iteration, doing)
-
-    @property
-    def validation(self) -> Callable | None:
-        return self.sink.validation
 
 
 def train_trial(
@@ -467,14 +459,12 @@ def train_trial(
     torch.set_num_threads(cfg.threads)
     name = cfg.name
     every_row = any(x in TUNE_LOGGERS for x in loggers)
-    sink = TuneSink(exp_dir, name, every_row=every_row, search="point" in config)
-    logged = _LoggedSink(sink, loggers, join(exp_dir, name))
-    try:
-        sender = senders[sender_of[sender_name(cfg)]]
-        summary = run_stored(cfg, exp_dir, logged, sender, run_trial)
-    finally:
-        logged.close()
-    tune.report({**sink.reported, **_scalars(summary or {})})
+    reports = TuneSink(exp_dir, name, every_row=every_row, search="point" in config)
+    # Storage first: what Tune is told of (a checkpoint's state) is stored by then.
+    sinks = [ParquetSink(exp_dir, name), reports, *trial_loggers(loggers, join(exp_dir, name))]
+    sender = senders[sender_of[sender_name(cfg)]]
+    summary = run_stored(cfg, exp_dir, sinks, sender, run_trial)
+    tune.report({**reports.reported, **_scalars(summary or {})})
 
 
 def _dirname(trial: Any) -> str:

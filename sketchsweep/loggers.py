@@ -1,11 +1,11 @@
 """Opt-in loggers of a sweep (grid.yaml ``loggers: [tensorboard, wandb, mlflow]``), beside the
 Parquet results.
 
-TensorBoard runs in the trial's worker: a trial's Sink is wrapped (``LoggedSink``) so that
-every metrics row, test result and recorded game the trial hands to storage also goes to it.
-It writes, under ``<experiment>/<trial>/tensorboard/``, one scalar per metrics column and
-iteration, the test accuracies at evaluation points, and a few games as image strips (the
-canvas after each step). A resumed trial drops its events after its checkpoint (purge_step),
+TensorBoard runs in the trial's worker, one of the trial's sinks (``trial_loggers``): it gets
+every metrics row, test result and recorded game the trial hands to storage too. It writes,
+under ``<experiment>/<trial>/tensorboard/``, one scalar per metrics column and iteration, the
+test accuracies at evaluation points, and a few games as image strips (the canvas after each
+step). A resumed trial drops its events after its checkpoint (purge_step),
 as storage drops its rows.
 
 W&B and MLflow are Ray Tune's own callbacks, in the driver (``tune_callbacks``). With either
@@ -30,6 +30,7 @@ import numpy as np
 from trainables.errors import UserError
 from trainables.results.columns import METRIC_COLUMNS
 from trainables.results.files import is_uri
+from trainables.results.sink import Sink
 
 LOGGERS = ("tensorboard", "wandb", "mlflow")
 TUNE_LOGGERS = ("wandb", "mlflow")
@@ -173,17 +174,25 @@ def strip(row: dict[str, Any]) -> np.ndarray:
     return np.concatenate(parts, axis=1)
 
 
-class TensorBoard:
-    """Event files of one trial (tensorboardX); steps are the trial's iterations."""
+class TensorBoard(Sink):
+    """A trial's sink writing event files under ``folder`` (tensorboardX); steps are the
+    trial's iterations."""
 
-    def __init__(self, folder: str, start: int) -> None:
+    def __init__(self, folder: str) -> None:
+        self.folder = folder
+        self.writer: Any = None
+
+    def start(self, iteration: int, config: dict) -> None:
         from tensorboardX import SummaryWriter
 
+        self.close()
         # purge_step: events at or after it, from a run that died after its checkpoint, go.
         # The file name holds the second it was made; a suffix in nanoseconds keeps a retry
         # within that second from overwriting the earlier file, and sorts after it.
         self.writer = SummaryWriter(
-            folder, purge_step=start + 1 if start else None, filename_suffix=f".{time.time_ns()}"
+            self.folder,
+            purge_step=iteration + 1 if iteration else None,
+            filename_suffix=f".{time.time_ns()}",
         )
 
     def metrics(self, rows: list[dict[str, Any]]) -> None:
@@ -208,45 +217,14 @@ class TensorBoard:
         self.writer.flush()
 
     def close(self) -> None:
-        self.writer.close()
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
 
 
-class LoggedSink:
-    """``sink`` (the trial's storage), with what it is given also handed to ``loggers``."""
-
-    def __init__(self, sink: Any, loggers: tuple[str, ...], trial_dir: str) -> None:
-        self.sink, self.names, self.trial_dir = sink, loggers, trial_dir
-        self.loggers: list[Any] = []
-
-    def start(self, iteration: int, config: dict) -> None:
-        self.sink.start(iteration, config)
-        self.close()
-        if "tensorboard" in self.names:
-            folder = os.path.join(self.trial_dir, "tensorboard")
-            self.loggers.append(TensorBoard(folder, iteration))
-
-    def metrics(self, rows: list[dict]) -> None:
-        self.sink.metrics(rows)
-        for lg in self.loggers:
-            lg.metrics(rows)
-
-    def evals(self, rows: list[dict]) -> None:
-        self.sink.evals(rows)
-        for lg in self.loggers:
-            lg.evals(rows)
-
-    def canvases(self, iteration: int, arrays: dict) -> None:
-        self.sink.canvases(iteration, arrays)
-
-    def games(self, iteration: int, rows: list[dict]) -> None:
-        self.sink.games(iteration, rows)
-        for lg in self.loggers:
-            lg.games(iteration, rows)
-
-    def checkpoint(self, state: bytes, iteration: int, last: dict) -> None:
-        self.sink.checkpoint(state, iteration, last)
-
-    def close(self) -> None:
-        for lg in self.loggers:
-            lg.close()
-        self.loggers = []
+def trial_loggers(loggers: tuple[str, ...], trial_dir: str) -> list[Sink]:
+    """The sinks of the grid's ``loggers`` that run in a trial's worker (TensorBoard, under
+    ``<trial_dir>/tensorboard/``); W&B and MLflow are the driver's (``tune_callbacks``)."""
+    if "tensorboard" in loggers:
+        return [TensorBoard(os.path.join(trial_dir, "tensorboard"))]
+    return []

@@ -9,11 +9,12 @@ experiment (``storage.ParquetSink.checkpoint``, the newest ``storage.KEEP_CHECKP
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from sketchsweep.grid import diff
 from trainables.errors import UserError
+from trainables.results.sink import Sink
 from trainables.results.storage import first_unreadable, latest_checkpoint, resolve
 
 
@@ -55,12 +56,12 @@ def resume_state(exp_dir: str, name: str) -> bytes | None:
 def run_stored(
     cfg: Any,
     exp_dir: str,
-    sink: Any,
+    sinks: Sequence[Sink],
     sender_init: bytes | None = None,
     run_trial: Callable | None = None,
     log: Callable[[str], None] | None = None,
 ) -> dict | None:
-    """Run ``cfg`` into ``exp_dir`` through ``sink``, resumed from its stored checkpoint;
+    """Run ``cfg`` into ``exp_dir`` through ``sinks``, resumed from its stored checkpoint;
     returns the trial's summary. ``log`` gets one line saying whether it starts or resumes."""
     if run_trial is None:
         from trainables.loop import run_trial
@@ -70,4 +71,4 @@ def run_stored(
     if log is not None:
         how = "resuming" if state else "starting"
         log(f"{name}: {how}, {cfg.optim.iterations} iterations into {exp_dir}")
-    return run_trial(cfg, sink, state=state, sender_init=sender_init)
+    return run_trial(cfg, sinks, state=state, sender_init=sender_init)

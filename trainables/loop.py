@@ -1,16 +1,17 @@
 """Run one trial to its last iteration: Algorithm 1's outer loop of SPEC section 3.
 
 ``run_trial`` drives a ``Trial`` (trainable.py): it trains, validates, plays the fixed test
-games, and hands metrics, evaluations, canvases, recorded games and checkpoints to a ``Sink``
-(the launcher's storage); it resumes bit-for-bit from a checkpoint's bytes. Nothing here knows
-of files or Ray.
+games, and hands metrics, evaluations, canvases, recorded games and checkpoints to its list of
+sinks (``trainables.results.sink``: storage, Tune's reports, loggers, ...); it resumes
+bit-for-bit from a checkpoint's bytes. Nothing here knows of files or Ray.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from typing import Any, Protocol
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -18,23 +19,8 @@ import torch
 from trainables.config import TrialConfig
 from trainables.record import record_games
 from trainables.results.columns import METRIC_COLUMNS, SPLITS
+from trainables.results.sink import Sink, Sinks
 from trainables.trainable import Trial, resolve_device
-
-
-class Sink(Protocol):
-    """Where a trial's results go. A sink may also have ``progress(iteration, doing)``, told
-    where the trial is (``doing``: 'testing' before the fixed test games, 'training' after
-    each training iteration) for a launcher's progress lines; it stores nothing. A sink whose
-    ``validation`` is a function (a search's, whose scheduler may stop the trial at any
-    validation) is handed the rows up to each validation point, then
-    ``validation(iteration, row)``: the trial may end there with every row stored."""
-
-    def start(self, iteration: int, config: dict) -> None: ...
-    def metrics(self, rows: list[dict]) -> None: ...
-    def evals(self, rows: list[dict]) -> None: ...
-    def canvases(self, iteration: int, arrays: dict[str, np.ndarray]) -> None: ...
-    def games(self, iteration: int, rows: list[dict]) -> None: ...
-    def checkpoint(self, state: bytes, iteration: int, last: dict) -> None: ...
 
 
 def _ident(cfg: TrialConfig) -> dict[str, Any]:
@@ -49,12 +35,13 @@ def _ident(cfg: TrialConfig) -> dict[str, Any]:
 
 def run_trial(
     cfg: TrialConfig,
-    sink: Sink,
+    sinks: Sequence[Sink],
     state: bytes | None = None,
     sender_init: bytes | None = None,
     dataset=None,
 ) -> dict[str, float]:
-    """Train to ``cfg.optim.iterations``, resuming from ``state``; returns the last metrics."""
+    """Train to ``cfg.optim.iterations``, resuming from ``state``, handing every event to each
+    of ``sinks`` in order (closed at the end); returns the last metrics."""
     from trainables.data import test_games
 
     if cfg.threads and resolve_device(cfg.device).type == "cpu":
@@ -62,20 +49,19 @@ def run_trial(
     trial = Trial(cfg, sender_init=sender_init, dataset=dataset)
     if state is not None:
         trial.load_bytes(state)
+    sink = Sinks(sinks)
     sink.start(trial.iteration, cfg.to_flat())
-    m = cfg.game.num_choices
-    games = {s: test_games(trial.ds, s, num_choices=m) for s in SPLITS}
     ident = _ident(cfg)
-    progress = getattr(sink, "progress", None) or _no_progress
-    validation = getattr(sink, "validation", None)
     last: dict[str, float] = {}
-    if trial.iteration == 0:
-        progress(0, "testing")
-        evaluate(trial, games, sink, ident)
-        if cfg.keep_eval_checkpoints:  # the pair before any game: the pretrained sender
-            sink.checkpoint(trial.state_bytes(), 0, {"iteration": 0})
     buffer: list[dict] = []
     try:
+        m = cfg.game.num_choices
+        games = {s: test_games(trial.ds, s, num_choices=m) for s in SPLITS}
+        if trial.iteration == 0:
+            sink.progress(0, "testing")
+            evaluate(trial, games, sink, ident)
+            if cfg.keep_eval_checkpoints:  # the pair before any game: the pretrained sender
+                sink.checkpoint(trial.state_bytes(), 0, {"iteration": 0})
         while trial.iteration < cfg.optim.iterations:
             row = dict.fromkeys(METRIC_COLUMNS, math.nan)
             row.update(trial.train_step())
@@ -87,7 +73,7 @@ def run_trial(
             last.update({k: v for k, v in row.items() if not math.isnan(v)})
             tested = cfg.evaluates_at(i)
             if tested:
-                progress(i, "testing")
+                sink.progress(i, "testing")
                 last.update(evaluate(trial, games, sink, ident))
             # A kept evaluation point's checkpoint comes with its metrics flushed, as every
             # checkpoint does: a resume from it must find the rows before it written.
@@ -97,19 +83,18 @@ def run_trial(
                 sink.metrics(buffer)
                 buffer = []
                 sink.checkpoint(trial.state_bytes(), i, {"iteration": i, **last})
-            if validated and validation is not None:
+            if validated and sink.validation is not None:
                 sink.metrics(buffer)
                 buffer = []
-                validation(i, {**ident, "iteration": i, **row})
-            progress(i, "training")
+                sink.validation(i, {**ident, "iteration": i, **row})
+            sink.progress(i, "training")
     finally:
-        if buffer:  # keep the rows up to a failure
-            sink.metrics(buffer)
+        try:
+            if buffer:  # keep the rows up to a failure
+                sink.metrics(buffer)
+        finally:
+            sink.close()
     return {"iteration": trial.iteration, **last}
-
-
-def _no_progress(iteration: int, doing: str) -> None:
-    pass
 
 
 def evaluate(

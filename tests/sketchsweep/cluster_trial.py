@@ -18,7 +18,7 @@ def _record(kind: str, **fields) -> None:
         json.dump({"kind": kind, "time": time.time(), **fields}, f)
 
 
-def run_trial(cfg, sink, state=None, sender_init=None, dataset=None):
+def run_trial(cfg, sinks, state=None, sender_init=None, dataset=None):
     import ray
 
     import trainables.pretrain as pt
@@ -41,6 +41,6 @@ def run_trial(cfg, sink, state=None, sender_init=None, dataset=None):
 
     pt.pretrained_sender = counted
     try:
-        return real_run_trial(cfg, sink, state=state, sender_init=sender_init, dataset=dataset)
+        return real_run_trial(cfg, sinks, state=state, sender_init=sender_init, dataset=dataset)
     finally:
         pt.pretrained_sender = real

@@ -18,6 +18,8 @@ import time
 
 import numpy as np
 
+from trainables.results.sink import Sinks
+
 # A trial of a few seconds on a 32 px canvas: 3 + 3 classes of 4 images, tiny budgets.
 TINY = {
     "canvas_size": 32,
@@ -67,11 +69,12 @@ def no_pretrain(trials: list) -> tuple[dict[str, bytes], dict[str, str]]:
     return {"x": b""}, {c.name: "x" for c in trials}
 
 
-def run_trial(cfg, sink, state=None, sender_init=None, dataset=None):
+def run_trial(cfg, sinks, state=None, sender_init=None, dataset=None):
     it = json.loads(state)["iteration"] if state else 0
     flat = cfg.to_flat()
     ident = {"setting": cfg.game.setting, "seed": cfg.seed, "gamma": cfg.game.gamma, **cfg.point}
-    validation = getattr(sink, "validation", None)
+    sink = Sinks(sinks)
+    validation = sink.validation
     sink.start(it, flat)
     fail_dir, fail_at = os.environ.get("FAKE_FAIL_DIR"), int(os.environ.get("FAKE_FAIL_AT", 0))
     if os.environ.get("FAKE_FAIL_SEED", str(cfg.seed)) != str(cfg.seed):
@@ -115,4 +118,5 @@ def run_trial(cfg, sink, state=None, sender_init=None, dataset=None):
     finally:
         if buf:
             sink.metrics(buf)
+        sink.close()
     return {"iteration": it, **last}

@@ -48,11 +48,12 @@ def test_tensorboard_game_strips_and_resume(tmp_path):
         {"split": s, "game": g, "class_name": f"c{g}", "canvases": [_png(c) for c in canv[:n]]}
         for s, g, n in (("seen", 0, 3), ("seen", 1, 1), ("unseen_class", 0, 2))
     ]
-    tb = TensorBoard(str(tmp_path), 0)
+    tb = TensorBoard(str(tmp_path))
+    tb.start(0, {})
     tb.metrics([{"iteration": i, "train_acc": i / 10} for i in range(1, 7)])
     tb.games(6, rows)
     tb.close()
-    tb = TensorBoard(str(tmp_path), 4)  # resumed from the checkpoint at 4
+    tb.start(4, {})  # resumed from the checkpoint at 4
     tb.metrics([{"iteration": i, "train_acc": 1.0} for i in (5, 6)])
     tb.close()
     events = read_events(tmp_path)

@@ -21,6 +21,7 @@ from sketchsweep_fakes import TINY
 
 from sketchsweep import launch as launch_mod
 from sketchsweep import progress as pg
+from trainables.results.sink import Sink
 from trainables.results.storage import ParquetSink, read_parts
 
 ROOT = Path(__file__).parents[2]
@@ -199,11 +200,10 @@ def test_waiting_for_another_process_pretraining_names_the_lock_and_its_pid(
     assert sender.exists() and not Path(f"{lock}.pid").exists()  # the pid file goes too
 
 
-class Told(ParquetSink):
-    """A ParquetSink that records what the loop tells its ``progress``."""
+class Told(Sink):
+    """A sink that records what the loop tells its ``progress``."""
 
-    def __init__(self, *args) -> None:
-        super().__init__(*args)
+    def __init__(self) -> None:
         self.told: list[tuple[int, str]] = []
 
     def progress(self, iteration: int, doing: str) -> None:
@@ -211,15 +211,16 @@ class Told(ParquetSink):
 
 
 def test_progress_calls_change_nothing_stored(tmp_path, toy_dataset):
-    """The loop tells a sink with ``progress`` where it is (the iteration-0 tests, every
-    iteration, every test point); its rows and evaluations equal a plain sink's."""
+    """The loop tells its sinks where it is (the iteration-0 tests, every iteration, every
+    test point); the rows and evaluations stored beside a sink that listens equal those stored
+    alone."""
     from trainables.config import make_config
     from trainables.loop import run_trial
 
     cfg = make_config("quick", **TINY, dataset=str(toy_dataset))
-    told = Told(str(tmp_path / "told"), cfg.name)
-    run_trial(cfg, told)
-    run_trial(cfg, ParquetSink(str(tmp_path / "plain"), cfg.name))
+    told = Told()
+    run_trial(cfg, [ParquetSink(str(tmp_path / "told"), cfg.name), told])
+    run_trial(cfg, [ParquetSink(str(tmp_path / "plain"), cfg.name)])
     n = cfg.optim.iterations
     tests = [(i, "testing") for i in range(1, n + 1) if i % cfg.test_every == 0 or i == n]
     assert told.told[0] == (0, "testing")

@@ -162,7 +162,7 @@ def test_ctrl_c_ends_in_a_summary_and_a_relaunch_finishes(tmp_path, toy_dataset)
 # ------------------------------------------------------------------ 2, 3. trials that fail
 
 
-def faulty_run_trial(cfg, sink, state=None, sender_init=None, dataset=None, *, plan, marker_dir):
+def faulty_run_trial(cfg, sinks, state=None, sender_init=None, dataset=None, *, plan, marker_dir):
     """trainables.loop.run_trial, with the fault ``plan[trial] = (what, iteration)``
     injected in the worker: 'kill' SIGKILLs the worker process once (a marker file remembers
     it), 'nan' makes the actor loss NaN (every time: a real divergence repeats on resume)."""
@@ -187,7 +187,7 @@ def faulty_run_trial(cfg, sink, state=None, sender_init=None, dataset=None, *, p
     if what == "nan":
         tr.Trial.losses = nan_losses
     try:
-        return loop.run_trial(cfg, sink, state=state, sender_init=sender_init, dataset=dataset)
+        return loop.run_trial(cfg, sinks, state=state, sender_init=sender_init, dataset=dataset)
     finally:
         tr.Trial.train_step, tr.Trial.losses = step, losses
 

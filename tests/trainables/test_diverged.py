@@ -12,17 +12,13 @@ from toydata import toy_overrides
 from trainables import trainable as tr
 from trainables.config import make_config
 from trainables.loop import run_trial
+from trainables.results.sink import Sink
 
 
-class RecordingSink:
+class RecordingSink(Sink):
     def __init__(self) -> None:
         self.rows: list[dict] = []
         self.checkpoints: list[int] = []
-
-    def start(self, iteration, config): ...
-    def evals(self, rows): ...
-    def canvases(self, iteration, arrays): ...
-    def games(self, iteration, rows): ...
 
     def metrics(self, rows):
         self.rows += rows
@@ -55,7 +51,7 @@ def test_nan_loss_names_iteration_and_tensor_and_keeps_the_rows(cfg, monkeypatch
         match=r"^value_loss is nan at iteration 5 "
         r"\(complete_s0_g0\.85\): lower lr",
     ):
-        run_trial(cfg, sink)
+        run_trial(cfg, [sink])
     assert [r["iteration"] for r in sink.rows] == [1, 2, 3, 4]  # 4: flushed on the way out
     assert sink.checkpoints == [3]
     assert all(math.isfinite(r["value_loss"]) for r in sink.rows)
@@ -79,7 +75,7 @@ def test_huge_lr_diverges_at_once_with_a_named_tensor(cfg):
     cfg = make_config("quick", **{**cfg.to_flat(), "lr": 1e30, "warmup": 0})
     sink = RecordingSink()
     with pytest.raises(tr.TrainingDiverged) as info:
-        run_trial(cfg, sink)
+        run_trial(cfg, [sink])
     msg = str(info.value)
     named = ("actor_loss is ", "value_loss is ", "gradient of ", "receiver probabilities ")
     assert msg.startswith(named), msg

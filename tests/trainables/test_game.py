@@ -6,10 +6,11 @@ from toydata import toy_overrides
 
 from trainables.config import make_config
 from trainables.loop import run_trial
+from trainables.results.sink import Sink
 from trainables.trainable import Trial
 
 
-class MemorySink:
+class MemorySink(Sink):
     def __init__(self):
         self.rows, self.eval_rows, self.sketches, self.states = [], [], {}, {}
         self.game_rows = {}
@@ -186,9 +187,9 @@ def test_complete_updates_the_sender(toy_dataset):
 def test_resume_from_checkpoint_is_bit_identical(toy_dataset, setting):
     cfg = _cfg(toy_dataset, setting=setting, iterations=6, flush_every=3)
     straight = MemorySink()
-    run_trial(cfg, straight)
+    run_trial(cfg, [straight])
     resumed = MemorySink()
-    run_trial(cfg, resumed, state=straight.states[3])
+    run_trial(cfg, [resumed], state=straight.states[3])
     assert resumed.started == 3
     drop = ("iter_time_s",)
     a = [{k: v for k, v in r.items() if k not in drop} for r in straight.rows[3:]]
@@ -204,7 +205,7 @@ def test_resume_from_checkpoint_is_bit_identical(toy_dataset, setting):
 def test_run_trial_writes_rows_evals_and_canvases(toy_dataset):
     cfg = _cfg(toy_dataset, setting="complete", iterations=6)
     sink = MemorySink()
-    last = run_trial(cfg, sink)
+    last = run_trial(cfg, [sink])
     assert [r["iteration"] for r in sink.rows] == [1, 2, 3, 4, 5, 6]
     assert sorted(sink.sketches) == [0, 3, 6]  # at the start, every test_every, at the end
     seen = sink.sketches[6]
@@ -228,7 +229,7 @@ def test_tiny_trial_learns_above_chance():
                       scale_logits=True, sender_norm="group", mask_ended=True,
                       strokes_per_step=5)  # the machinery, at five strokes a step
     sink = MemorySink()
-    run_trial(cfg, sink)
+    run_trial(cfg, [sink])
     first = [r for r in sink.eval_rows if r["iteration"] == 0 and r["split"] == "seen"][0]
     last = [r for r in sink.eval_rows if r["iteration"] == 200 and r["split"] == "seen"][0]
     assert last["acc"] > 0.5, (first, last)
@@ -241,7 +242,7 @@ def test_test_games_follow_num_choices(toy_dataset):
     cfg = _cfg(toy_dataset, setting="complete", num_choices=4, iterations=1, train_classes=4,
                unseen_classes=4, test_every=1, flush_every=1, val_every=1)
     sink = MemorySink()
-    run_trial(cfg, sink)
+    run_trial(cfg, [sink])
     rows = sink.game_rows[0]
     assert rows and all(len(r["context_classes"]) == 4 for r in rows)
     assert all(len(set(r["context_classes"])) == 4 for r in rows)  # four distinct classes

@@ -76,7 +76,7 @@ def test_recorded_games_replay_the_test(trial):
 
 def test_run_trial_records_games_at_every_evaluation_point(toy_dataset, trial):
     sink = MemorySink()
-    run_trial(_cfg(toy_dataset, setting="one-step", seed=1), sink)
+    run_trial(_cfg(toy_dataset, setting="one-step", seed=1), [sink])
     assert sorted(sink.game_rows) == sorted(sink.sketches) == [0, 3, 6]
     games = {s: test_games(trial.ds, s) for s in SPLITS}
     other = record_games(trial, games, {"iteration": 0})  # complete, seed 0: the same games

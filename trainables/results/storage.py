@@ -26,6 +26,7 @@ import pyarrow.parquet as pq
 
 from trainables.results import columns
 from trainables.results.files import is_uri, write_atomic
+from trainables.results.sink import Sink
 
 _ARROW = {
     "str": pa.string(), "int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_(),
@@ -129,8 +130,8 @@ def _read_table(fs: pafs.FileSystem, path: str) -> pa.Table | None:
         return None
 
 
-class ParquetSink:
-    """The trainable's Sink writing one trial's results under ``exp_dir`` (docs/layout.md)."""
+class ParquetSink(Sink):
+    """The sink that stores one trial's results under ``exp_dir`` (docs/layout.md)."""
 
     def __init__(self, exp_dir: str, trial: str) -> None:
         self.exp_dir = exp_dir
