@@ -1,9 +1,9 @@
 """Read an experiment folder (docs/layout.md) into DataFrames, tolerating a sweep that is still writing.
 
 The folder is a local path or a URI (``s3://bucket/prefix/NAME``, ``gs://...``): every file is
-read through trainables.results.storage's pyarrow filesystem, the launcher's own reader. A part
-file that cannot be read (truncated, being written) is skipped with a warning naming it; one
-that vanishes between listing and reading is skipped silently. Nothing is deduplicated:
+read through trainables.results.storage's pyarrow filesystem, the one reader and writer of
+results. A part file that cannot be read (truncated, being written) is skipped with a warning
+naming it; one that vanishes between listing and reading is skipped silently. Nothing is deduplicated:
 ``check_rows`` reports duplicate and missing iterations so that a writer's bug stays visible.
 
 A search's rows carry its sampled fields as columns (docs/layout.md); ``load`` folds them into

@@ -1,7 +1,7 @@
 """The results contract (docs/layout.md, checked by tests/test_contract.py): the test splits,
 the k of the probes, the trial name, every column and its type, and every file name of an
-experiment. trainables.results.storage writes through it and analysis.load reads through it; no
-torch or pyarrow import."""
+experiment. trainables.results.storage writes through it and analysis.load reads through it;
+no torch or pyarrow import."""
 
 import hashlib
 import json
