@@ -3,8 +3,8 @@
 The folder is a local path or a URI (``s3://bucket/prefix/NAME``, ``gs://...``): every file is
 read through trainables.results.storage's pyarrow filesystem, the one reader and writer of
 results. A part file that cannot be read (truncated, being written) is skipped with a warning
-naming it; one that vanishes between listing and reading is skipped silently. Nothing is deduplicated:
-``check_rows`` reports duplicate and missing iterations so that a writer's bug stays visible.
+naming it; one that vanishes between listing and reading is skipped silently. Nothing is
+deduplicated: ``check_rows`` reports duplicate and missing iterations so that a writer's bug stays visible.
 
 A search's rows carry its sampled fields as columns (docs/layout.md); ``load`` folds them into
 ``setting`` (``complete [lr=0.0003, batch_size=32]``), so that every table and figure groups

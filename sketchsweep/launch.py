@@ -8,8 +8,8 @@ laptop) lists them and warns. A local instance listens on loopback only. Senders
 once per distinct sender in the driver and handed to trials as bytes. Each trial hands its
 results to a list of sinks: a ParquetSink stores them, a TuneSink reports to Tune at
 checkpoints and, between them, where the trial is (its iteration, every ``REPORT_S``; metrics
-and results unchanged), and the grid's TensorBoard logger writes its events. The launch is never
-silent for longer than ``progress.HEARTBEAT_S`` (README, "Watching a sweep"). Relaunching
+and results unchanged), and the grid's TensorBoard logger writes its events. The launch is
+never silent for longer than ``progress.HEARTBEAT_S`` (README, "Watching a sweep"). Relaunching
 restores the Tune experiment: finished trials are not rerun, unfinished and failed ones
 continue from their last checkpoint (README, "What happens when things fail").
 """

@@ -28,8 +28,8 @@ def _section(title: str) -> set[str]:
     ],
 )
 def test_layout_storage_and_analysis_name_the_same_columns(section, types, schema):
-    """One list of columns per table (trainables.results.columns): docs/layout.md names each, storage
-    writes exactly them in that order, analysis reads exactly them."""
+    """One list of columns per table (trainables.results.columns): docs/layout.md names each,
+    storage writes exactly them in that order, analysis reads exactly them."""
     from analysis import evaluated, load
 
     assert set(types) <= _section(section)

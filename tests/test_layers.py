@@ -54,6 +54,10 @@ def test_an_import_against_each_contract_breaks_it(tmp_path):
     run = lint_imports(tmp_path)
     assert run.returncode == 1, run.stdout + run.stderr
     assert "Contracts: 0 kept, 4 broken." in run.stdout, run.stdout
-    for culprit in ("trainables.loop -> analysis.load", "trainables.results.storage -> trainables.config",
-                    "analysis.report -> ray"):  # fmt: skip
+    culprits = (
+        "trainables.loop -> analysis.load",
+        "trainables.results.storage -> trainables.config",
+        "analysis.report -> ray",
+    )
+    for culprit in culprits:
         assert culprit in run.stdout, run.stdout
