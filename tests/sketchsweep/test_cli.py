@@ -18,9 +18,9 @@ from sketchsweep_fakes import TINY, eta_fits
 from analysis import cli as analysis_cli
 from sketchsweep.cli import main
 from sketchsweep.cliargs import parse_sets
-from sketchsweep.storage import read_parts
 from trainables.config import SETTINGS, unknown_fields
 from trainables.errors import UserError
+from trainables.results.storage import read_parts
 
 ROOT = Path(__file__).parents[2]
 
