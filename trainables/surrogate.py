@@ -1,4 +1,6 @@
-"""The learning objectives (SPEC section 3; paper eqs. 3-6, Algorithm 1) as pure functions.
+"""The surrogate objective (SPEC section 3; paper eqs. 3-6, Algorithm 1) as pure functions: the
+lambda-returns, the price of waiting, the expected value V_t of eq. 3 and the value loss.
+The REINFORCE objectives of retrieve and cumulative are ``reinforce.py``.
 
 Shapes: B games, R recorded steps, M context images. A game is *live* at step t if it had not
 ended before t; it ends at the step its receiver chooses, or at the last step T - 1 (a
@@ -126,23 +128,3 @@ def surrogate_losses(
         return -masked_mean(v, live), masked_mean(sq, live)
     return -v.mean(), sq.mean()
 
-
-def reinforce_final(log_prob: torch.Tensor, reward: torch.Tensor) -> torch.Tensor:
-    """retrieve [ref]: -r log pi_R(a) on the final canvas; log_prob, reward: [B]."""
-    return -(reward * log_prob).mean()
-
-
-def reinforce_cumulative(
-    log_probs: torch.Tensor,  # [B, R] log pi_R(a_t) of the sampled actions
-    rewards: torch.Tensor,  # [B, R], 0 after a game ended
-    gamma: float,
-) -> torch.Tensor:
-    """cumulative [ref]: -(1/B) sum_{b, t} log pi_R(a_t) sum_{n>=t} gamma^{n-t} r_n.
-
-    A step after its game ended has no reward to come, so it adds nothing."""
-    steps = rewards.shape[1]
-    ret = [rewards[:, -1]]
-    for t in range(steps - 2, -1, -1):
-        ret.append(rewards[:, t] + gamma * ret[-1])
-    returns = torch.stack(ret[::-1], 1)
-    return -(log_probs * returns).sum(1).mean()

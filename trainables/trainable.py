@@ -18,12 +18,8 @@ from trainables.agents import build_agents, features, to_tensor_images
 from trainables.columns import KSTEPS, SPLITS
 from trainables.config import TrialConfig
 from trainables.game import Batch, Play, Rollout, rollout
-from trainables.surrogate import (
-    WaitRule,
-    reinforce_cumulative,
-    reinforce_final,
-    surrogate_losses,
-)
+from trainables.reinforce import reinforce_cumulative, reinforce_final
+from trainables.surrogate import WaitRule, surrogate_losses
 
 
 class TrainingDiverged(RuntimeError):

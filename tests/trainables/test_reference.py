@@ -22,9 +22,10 @@ from trainables.agents import Agents
 from trainables.config import make_config
 from trainables.game import Batch, Play, rollout
 from trainables.receiver import Receiver
+from trainables.reinforce import reinforce_cumulative, reinforce_final
 from trainables.render import Renderer
 from trainables.sender import Sender
-from trainables.surrogate import WaitRule, reinforce_cumulative, reinforce_final, surrogate_losses
+from trainables.surrogate import WaitRule, surrogate_losses
 from trainables.trainable import lr_schedule
 from trainables.value import ValueNet
 

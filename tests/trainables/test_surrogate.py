@@ -6,7 +6,6 @@ from trainables.surrogate import (
     lambda_returns,
     live_mask,
     price_waiting,
-    reinforce_cumulative,
     surrogate_losses,
 )
 
@@ -109,15 +108,6 @@ def test_surrogate_gradient_finite_differences():
         )[0]
 
     assert torch.autograd.gradcheck(f, (logits, nv))
-
-
-def test_reinforce_cumulative_by_hand():
-    logp = torch.log(torch.tensor([[0.5, 0.25, 0.9]]))
-    rewards = torch.tensor([[0.0, 1.0, 0.0]])
-    loss = reinforce_cumulative(logp, rewards, gamma=0.5)
-    # steps 0, 1: returns 0.5 and 1; step 2 (ended) has none; summed over steps [ref]
-    expect = -(0.5 * torch.log(torch.tensor(0.5)) + 1.0 * torch.log(torch.tensor(0.25)))
-    assert abs(loss.item() - expect.item()) < 1e-6
 
 
 def test_timeout_reward_prices_waiting_at_the_last_step():

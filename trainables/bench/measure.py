@@ -300,7 +300,7 @@ def bench(cfg, preset: str, repeats: int, batches, canvases, log=None,
         "the receiver and again (plus the sender image) for the value net; all-pairs renderer "
         "of our intensity formula; all T steps drawn (ours stops once every game ended, on CPU)",
         "loss_max_abs_diff: actor and value losses of the two implementations on the same "
-        "iterations; the loss maths (trainables.surrogate) is shared, the rollouts are not",
+        "iterations; the loss maths (trainables.surrogate, .reinforce) is shared, the rollouts are not",
         "renderer_ratio: render.naive_stroke_maps (all-pairs pixel-to-segment distances) / our "
         "separable Renderer, forward + backward (ratio_forward: forward only); "
         "ratio_allpairs_samples: all-pairs pixel x sample Gaussians (our formula); (distance to "
