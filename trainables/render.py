@@ -124,19 +124,18 @@ def composite(canvas, strokes, size: int, sigma: float, samples: int, maps_fn=st
     return out[:, None]
 
 
-def naive_stroke_maps(strokes: torch.Tensor, size: int, sigma: float, samples: int) -> torch.Tensor:
-    """All-pairs pixel-to-segment distances of the sampled polyline (the straightforward way).
+def allpairs_stroke_maps(strokes: torch.Tensor, size: int, sigma: float, samples: int) -> torch.Tensor:
+    """``stroke_maps`` the straightforward way, the reference for tests and the bench.
 
-    Reference for tests and the benchmark: exp(-d^2 / 2 sigma^2) of the distance d from each
-    pixel to the nearest polyline segment, [N, size, size].
+    strokes [N, 6] -> [N, size, size]: the same arc-length weights and saturation, but every
+    pixel against every sample point (an [N, P, K] tensor of Gaussians), no separable matmul
+    and no cut tails.
     """
     pts = bezier_points(strokes, samples) * (size - 1)  # [N, K, 2]
-    a, b = pts[:, :-1], pts[:, 1:]  # [N, K-1, 2]
+    wgt = arc_weights(pts) / (sigma * math.sqrt(2 * math.pi))  # [N, K]
     grid = torch.arange(size, device=strokes.device, dtype=strokes.dtype)
     yy, xx = torch.meshgrid(grid, grid, indexing="ij")
     pix = torch.stack([xx, yy], -1).view(1, -1, 1, 2)  # [1, P, 1, 2]
-    ab = (b - a)[:, None]  # [N, 1, K-1, 2]
-    t = ((pix - a[:, None]) * ab).sum(-1) / ab.pow(2).sum(-1).clamp_min(1e-8)
-    proj = a[:, None] + t.clamp(0, 1)[..., None] * ab  # [N, P, K-1, 2]
-    d2 = (pix - proj).pow(2).sum(-1).min(-1).values  # [N, P]
-    return torch.exp(-d2 / (2 * sigma**2)).view(-1, size, size)
+    d2 = (pix - pts[:, None]).pow(2).sum(-1)  # [N, P, K]
+    dens = (torch.exp(-d2 / (2 * sigma**2)) * wgt[:, None]).sum(-1)  # [N, P]
+    return (1.0 - torch.exp(-SATURATION * dens)).view(-1, size, size)

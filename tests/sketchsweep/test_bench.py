@@ -12,7 +12,6 @@ from sketchsweep_fakes import TINY
 
 from sketchsweep.benchcmd import main
 from sketchsweep.cli import main as cli_main
-from trainables.bench import allpairs_stroke_maps
 
 # Dropout off: the two iterations draw their masks in a different order.
 TOY = ["canvas_size=32", "batch_size=4", "sender_width=8", "curve_samples=8", "feature_dropout=0",
@@ -71,18 +70,6 @@ def test_bench_losses_match_with_bootstrap_last():
         "--scale-batches", "",
     )  # fmt: skip
     assert r["loss_max_abs_diff"] < 1e-3
-
-
-def test_allpairs_renderer_is_our_formula():
-    import torch
-
-    from trainables.render import stroke_maps
-
-    strokes = torch.rand(7, 6, generator=torch.Generator().manual_seed(0))
-    fast = stroke_maps(strokes, 24, 1.5, 10)
-    slow = allpairs_stroke_maps(strokes, 24, 1.5, 10)
-    assert slow.shape == (7, 24, 24)
-    assert torch.allclose(fast, slow, atol=1e-5)
 
 
 def test_bench_bad_arguments_exit_2(capsys):

@@ -3,10 +3,10 @@ import torch
 
 from trainables.render import (
     Renderer,
+    allpairs_stroke_maps,
     bezier_points,
     composite,
     min_samples,
-    naive_stroke_maps,
     stroke_maps,
 )
 
@@ -21,13 +21,13 @@ def test_straight_stroke_draws_its_line():
     assert m[row, 0] < 0.01  # 3 px beyond its start
 
 
-def test_matches_naive_distance_renderer():
-    torch.manual_seed(0)
-    strokes = torch.rand(6, 6)
-    fast = stroke_maps(strokes, 48, 1.0, 40)
-    naive = 1 - torch.exp(-3 * naive_stroke_maps(strokes, 48, 1.0, 40))
-    # the same strokes in the same places: pixels that are ink in one are ink in the other
-    assert ((fast > 0.5) == (naive > 0.5)).float().mean() > 0.98
+def test_matches_the_allpairs_renderer():
+    """The separable matmul with cut tails is the all-pairs sum of Gaussians up to rounding."""
+    strokes = torch.rand(7, 6, generator=torch.Generator().manual_seed(0))
+    fast = stroke_maps(strokes, 24, 1.5, 10)
+    slow = allpairs_stroke_maps(strokes, 24, 1.5, 10)
+    assert slow.shape == (7, 24, 24)
+    assert torch.allclose(fast, slow, atol=1e-5)
 
 
 def test_compositing_white_on_black():

@@ -7,8 +7,7 @@ command line is ``sketchsweep/benchcmd.py``. torch is imported inside the functi
 ``sketchsweep --help`` registers the command and must stay fast.
 """
 
-from trainables.bench.baseline import allpairs_stroke_maps
 from trainables.bench.measure import SCALE_BATCHES, SCALE_CANVASES, bench
 from trainables.bench.report import format_report
 
-__all__ = ["SCALE_BATCHES", "SCALE_CANVASES", "allpairs_stroke_maps", "bench", "format_report"]
+__all__ = ["SCALE_BATCHES", "SCALE_CANVASES", "bench", "format_report"]

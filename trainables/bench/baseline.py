@@ -11,28 +11,7 @@ torch is imported inside the functions (``sketchsweep --help`` must stay fast).
 
 from __future__ import annotations
 
-import math
 from collections import defaultdict
-
-
-def allpairs_stroke_maps(strokes, size: int, sigma: float, samples: int):
-    """OUR intensity formula the slow way: every pixel against every sample point.
-
-    strokes [N, 6] -> [N, size, size]; same arc-length weights and saturation as
-    ``render.stroke_maps``, but no separable matmul: an [N, P, K] tensor of Gaussians.
-    """
-    import torch
-
-    from trainables.render import SATURATION, arc_weights, bezier_points
-
-    pts = bezier_points(strokes, samples) * (size - 1)  # [N, K, 2]
-    wgt = arc_weights(pts) / (sigma * math.sqrt(2 * math.pi))  # [N, K]
-    grid = torch.arange(size, device=strokes.device, dtype=strokes.dtype)
-    yy, xx = torch.meshgrid(grid, grid, indexing="ij")
-    pix = torch.stack([xx, yy], -1).view(1, -1, 1, 2)  # [1, P, 1, 2]
-    d2 = (pix - pts[:, None]).pow(2).sum(-1)  # [N, P, K]
-    dens = (torch.exp(-d2 / (2 * sigma**2)) * wgt[:, None]).sum(-1)  # [N, P]
-    return (1.0 - torch.exp(-SATURATION * dens)).view(-1, size, size)
 
 
 def straightforward_step(trial, images) -> dict[str, float]:
@@ -65,7 +44,7 @@ def _straightforward_rollout(trial, batch, ctx_img):
     from torch.func import functional_call
 
     from trainables.game import Play, decide, finish_rollout
-    from trainables.render import composite
+    from trainables.render import allpairs_stroke_maps, composite
     from trainables.sender import coord_planes, explore, sender_planes
 
     a, cfg, dev = trial.agents, trial.cfg, trial.device

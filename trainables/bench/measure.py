@@ -301,10 +301,9 @@ def bench(cfg, preset: str, repeats: int, batches, canvases, log=None,
         "of our intensity formula; all T steps drawn (ours stops once every game ended, on CPU)",
         "loss_max_abs_diff: actor and value losses of the two implementations on the same "
         "iterations; the loss maths (trainables.surrogate, .reinforce) is shared, the rollouts are not",
-        "renderer_ratio: render.naive_stroke_maps (all-pairs pixel-to-segment distances) / our "
-        "separable Renderer, forward + backward (ratio_forward: forward only); "
-        "ratio_allpairs_samples: all-pairs pixel x sample Gaussians (our formula); (distance to "
-        "nearest segment, a slightly different image) / ours",
+        "renderer_ratio: render.allpairs_stroke_maps (our intensity formula, every pixel against "
+        "every curve sample) / our separable Renderer, forward + backward (ratio_forward: "
+        "forward only)",
         "flops: FlopCounterMode (matmul/conv only, elementwise ops not counted); achieved = "
         "median over iterations of flops / time of that same iteration",
         "split: forward by timers, backward attributed by autograd markers (approximate); "

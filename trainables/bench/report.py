@@ -41,12 +41,9 @@ def format_report(r: dict[str, Any]) -> str:
         "draws all T steps)",
         f"  loss max |diff|: actor {sf['loss_diff']['actor_loss']:.2e}, "
         f"value {sf['loss_diff']['value_loss']:.2e}",
-        f"renderer alone (fwd+bwd): ours {rd['ours_s'] * 1e3:.2f} ms, all-pairs pixel-to-segment "
-        f"{rd['segments_s'] * 1e3:.2f} ms -> {rd['ratio']:.1f}x (forward only "
-        f"{rd['ratio_forward']:.1f}x; max |diff| {rd['max_abs_diff_segments']:.2f}: distance to "
-        f"the polyline vs our sum of Gaussians); all-pairs pixel x sample (our formula) "
-        f"{rd['allpairs_s'] * 1e3:.2f} ms -> {rd['ratio_allpairs_samples']:.1f}x (max |diff| "
-        f"{rd['max_abs_diff_allpairs']:.1e})",
+        f"renderer alone (fwd+bwd): ours {rd['ours_s'] * 1e3:.2f} ms, all-pairs pixel x sample "
+        f"(our formula) {rd['allpairs_s'] * 1e3:.2f} ms -> {rd['ratio']:.1f}x (forward only "
+        f"{rd['ratio_forward']:.1f}x; max |diff| {rd['max_abs_diff_allpairs']:.1e})",
         "",
         f"FLOPs per iteration: ours {r['flops_per_iter'] / 1e9:.1f} GFLOP, straightforward "
         f"{sf['flops_per_iter'] / 1e9:.1f} GFLOP",

@@ -9,7 +9,6 @@ import functools
 import time
 from collections import defaultdict
 
-from trainables.bench.baseline import allpairs_stroke_maps
 from trainables.bench.timing import median_time, sync, timed
 
 COMPONENTS = ("data", "sender", "renderer", "backbone", "heads", "optimiser", "other")
@@ -187,10 +186,11 @@ def measure_split(trial, iterations: int) -> dict[str, dict[str, float]]:
 
 
 def bench_renderer(trial, repeats: int) -> dict[str, float]:
-    """Our Renderer vs all-pairs composites of the same strokes, forward + backward."""
+    """Our Renderer vs the all-pairs composite of the same strokes (render.allpairs_stroke_maps),
+    forward + backward, and forward alone."""
     import torch
 
-    from trainables.render import composite, naive_stroke_maps
+    from trainables.render import allpairs_stroke_maps, composite
 
     r, dev, cfg = trial.agents.renderer, trial.device, trial.cfg
     g = torch.Generator(dev).manual_seed(0)
@@ -198,6 +198,10 @@ def bench_renderer(trial, repeats: int) -> dict[str, float]:
         cfg.optim.batch_size, cfg.game.strokes_per_step, 6, generator=g, device=dev
     )
     canvas = torch.zeros(strokes.shape[0], 1, r.size, r.size, device=dev)
+    draws = {
+        "ours": lambda c, x: r(c, x),
+        "allpairs": lambda c, x: composite(c, x, r.size, r.sigma, r.samples, allpairs_stroke_maps),
+    }
 
     def run(draw):
         x = strokes.clone().requires_grad_(True)
@@ -205,31 +209,17 @@ def bench_renderer(trial, repeats: int) -> dict[str, float]:
         out.sum().backward()
         return out.detach()
 
-    ours = lambda c, x: r(c, x)  # noqa: E731
-    allpairs = lambda c, x: composite(c, x, r.size, r.sigma, r.samples, allpairs_stroke_maps)  # noqa: E731
-    segments = lambda c, x: composite(c, x, r.size, r.sigma, r.samples, naive_stroke_maps)  # noqa: E731
-    t = {
-        k: median_time(lambda f=f: run(f), dev, repeats)
-        for k, f in (("ours", ours), ("allpairs", allpairs), ("segments", segments))
-    }
-    out = {k: run(f) for k, f in (("ours", ours), ("allpairs", allpairs), ("segments", segments))}
-
     def fwd(draw):
         with torch.no_grad():
             return draw(canvas, strokes)
 
-    t_fwd = {
-        k: median_time(lambda f=f: fwd(f), dev, repeats)
-        for k, f in (("ours", ours), ("segments", segments))
-    }
+    t = {k: median_time(lambda f=f: run(f), dev, repeats) for k, f in draws.items()}
+    t_fwd = {k: median_time(lambda f=f: fwd(f), dev, repeats) for k, f in draws.items()}
+    out = {k: run(f) for k, f in draws.items()}
     return {
         "ours_s": t["ours"],
         "allpairs_s": t["allpairs"],
-        "segments_s": t["segments"],
-        # the issue's straightforward renderer: all-pairs pixel-to-segment distances
-        "ratio": t["segments"] / t["ours"],
-        "ratio_forward": t_fwd["segments"] / t_fwd["ours"],
-        "ratio_allpairs_samples": t["allpairs"] / t["ours"],
+        "ratio": t["allpairs"] / t["ours"],
+        "ratio_forward": t_fwd["allpairs"] / t_fwd["ours"],
         "max_abs_diff_allpairs": (out["ours"] - out["allpairs"]).abs().max().item(),
-        "max_abs_diff_segments": (out["ours"] - out["segments"]).abs().max().item(),
     }
