@@ -351,9 +351,11 @@ class Trial:
         return rows, arrays
 
     # ---------------------------------------------------------------- checkpoints
-    def state_bytes(self) -> bytes:
+    def state(self) -> dict:
+        """Everything the trial continues from, in memory: weights, optimisers, random streams,
+        iteration. The tensors are the live ones: copy them to keep them (bench.split)."""
         a = self.agents
-        state = {
+        return {
             "iteration": self.iteration,
             "sender": a.sender.state_dict(),
             "receiver": a.receiver.state_dict(),
@@ -365,15 +367,11 @@ class Trial:
             "play_gen": self.play_gen.get_state(),
             "torch_rng": torch.get_rng_state(),  # dropout's masks
             "cuda_rng": torch.cuda.get_rng_state() if self.device.type == "cuda" else None,
-            "config": self.cfg.to_flat(),
         }
-        buf = io.BytesIO()
-        torch.save(state, buf)
-        return buf.getvalue()
 
-    def load_bytes(self, data: bytes) -> None:
-        # On CPU: generator states must stay CPU byte tensors; load_state_dict moves the rest.
-        st = torch.load(io.BytesIO(data), map_location="cpu", weights_only=False)
+    def load_state(self, st: dict) -> None:
+        """Continue from ``st`` (``state``'s, or a checkpoint's). The optimisers keep its state
+        tensors and update them in place."""
         a = self.agents
         a.sender.load_state_dict(st["sender"])
         a.receiver.load_state_dict(st["receiver"])
@@ -388,3 +386,13 @@ class Trial:
         if st.get("cuda_rng") is not None and self.device.type == "cuda":
             torch.cuda.set_rng_state(st["cuda_rng"])
         self.iteration = int(st["iteration"])
+
+    def state_bytes(self) -> bytes:
+        """A checkpoint: ``state`` and the config, as bytes."""
+        buf = io.BytesIO()
+        torch.save({**self.state(), "config": self.cfg.to_flat()}, buf)
+        return buf.getvalue()
+
+    def load_bytes(self, data: bytes) -> None:
+        # On CPU: generator states must stay CPU byte tensors; load_state_dict moves the rest.
+        self.load_state(torch.load(io.BytesIO(data), map_location="cpu", weights_only=False))

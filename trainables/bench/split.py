@@ -16,41 +16,15 @@ COMPONENTS = ("data", "sender", "renderer", "backbone", "heads", "optimiser", "o
 _MISSING = object()
 
 
-_PARTS = ("sender", "receiver", "value")
-_OPTS = ("opt_sender", "opt_receiver", "opt_value")
+def snapshot(trial) -> dict:
+    """A copy of ``Trial.state``: weights, optimiser states, random streams and iteration, in
+    memory on any device."""
+    return copy.deepcopy(trial.state())
 
 
-def snapshot(trial) -> tuple:
-    """Weights, optimiser states, random streams and iteration, in memory on any device.
-
-    Not Trial.state_bytes/load_bytes: those round-trip generator states through
-    map_location, and a generator state must stay a CPU tensor.
-    """
-    import torch
-
-    a = trial.agents
-    return (
-        {k: copy.deepcopy(getattr(a, k).state_dict()) for k in _PARTS},
-        {k: copy.deepcopy(getattr(trial, k).state_dict()) for k in _OPTS},
-        trial.data_gen.get_state(),
-        trial.play_gen.get_state(),
-        trial.iteration,
-        torch.get_rng_state(),  # dropout's masks
-    )
-
-
-def restore(trial, snap: tuple) -> None:
-    import torch
-
-    mods, opts, data_state, play_state, iteration, rng = snap
-    torch.set_rng_state(rng)
-    for k in _PARTS:
-        getattr(trial.agents, k).load_state_dict(mods[k])
-    for k in _OPTS:  # a copy: Adam updates its loaded state tensors in place
-        getattr(trial, k).load_state_dict(copy.deepcopy(opts[k]))
-    trial.data_gen.set_state(data_state)
-    trial.play_gen.set_state(play_state)
-    trial.iteration = iteration
+def restore(trial, snap: dict) -> None:
+    """Put ``trial`` back to ``snap``; a copy, since Adam updates its loaded state in place."""
+    trial.load_state(copy.deepcopy(snap))
 
 
 @contextlib.contextmanager
