@@ -416,21 +416,12 @@ def reference_images(
     )
 
 
-def convention_metrics(
-    results: Results,
-    at: int | None = None,
-    features_fn: FeaturesFn | None = None,
-    vectors_fn: VectorsFn | None = None,
-    images_fn: ImagesFn | None = None,
-    per_trial: pd.DataFrame | None = None,
-) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(symbolicity, semanticity): per measure and (setting, gamma) ``label``, ``mean``, ``sd``,
-    the 95 % bootstrap interval of the mean over seeds (``ci_low``, ``ci_high``:
-    stats.bootstrap_ci, NaN below 3 seeds), ``n_seeds`` and the evaluation ``iteration``
-    range; within a measure ``images`` first (its gamma NaN). The measures keep the order they
-    have in ``per_trial``."""
-    if per_trial is None:
-        per_trial = convention_per_trial(results, at, features_fn, vectors_fn, images_fn)
+def convention_metrics(per_trial: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(symbolicity, semanticity) of ``convention_per_trial``'s rows: per measure and (setting,
+    gamma) ``label``, ``mean``, ``sd``, the 95 % bootstrap interval of the mean over seeds
+    (``ci_low``, ``ci_high``: stats.bootstrap_ci, NaN below 3 seeds), ``n_seeds`` and the
+    evaluation ``iteration`` range; within a measure ``images`` first (its gamma NaN). The
+    measures keep the order they have in ``per_trial``."""
     return _aggregate(per_trial, "symbolicity"), _aggregate(per_trial, "semanticity")
 
 

@@ -289,7 +289,7 @@ def write_report(
             images=images,
             measures=measures,
         )
-        sym, sem = conventions.convention_metrics(results, per_trial=per_trial)
+        sym, sem = conventions.convention_metrics(per_trial)
         for name, df in (("symbolicity.csv", sym), ("semanticity.csv", sem)):
             df.to_csv(out / name, index=False)
             log.made[name] = out / name

@@ -116,6 +116,12 @@ def pair_of(exp_dir: str, trial: str, at: int | None = None):
         ) from None
 
 
+def chosen_pairs(exp_dir: str, trials: Sequence[str] | None, at: int | None) -> dict:
+    """Trial -> its trained pair at ``at`` (default its newest checkpoint), for ``trials``
+    (default every trial): every error before any play."""
+    return {t: pair_of(exp_dir, t, at) for t in choose(exp_dir, trials)}
+
+
 def trained_classes(exp_dir: str, trial: str) -> list[str] | None:
     """The training classes of ``trial``, from its sketches (an npz's class_names), or None."""
     import numpy as np
@@ -147,11 +153,12 @@ def check_set(exp_dir: str, set_dir: str) -> None:
 
 def evaluate(
     exp_dir: str,
+    dataset: str | None = None,
+    sets: dict[str, Any] | None = None,
+    *,
     trials: Sequence[str] | None = None,
     at: int | None = None,
-    dataset: str | None = None,
     out: str | None = None,
-    sets: dict[str, Any] | None = None,
     log: Log = _say,
 ) -> str:
     """Play each trial's pair greedy on the fixed test games of ``dataset`` (default its own)
@@ -199,9 +206,10 @@ def evaluate(
 
 def cross(
     exp_dir: str,
+    mode: str = "within",
+    *,
     trials: Sequence[str] | None = None,
     at: int | None = None,
-    mode: str = "within",
     out: str | None = None,
     log: Log = _say,
 ) -> str:
@@ -214,8 +222,8 @@ def cross(
     if mode not in CROSS_MODES:
         raise UserError(f"--cross {mode!r}: use one of {', '.join(CROSS_MODES)}")
     out = out or columns.evaluations_dir(exp_dir)
-    names = choose(exp_dir, trials)
-    pairs = {t: pair_of(exp_dir, t, at) for t in names}
+    pairs = chosen_pairs(exp_dir, trials, at)
+    names = list(pairs)
 
     def group(t: str) -> tuple:
         return (pairs[t].cfg.game.setting, pairs[t].cfg.game.gamma)
@@ -237,9 +245,10 @@ def cross(
 
 def newcomers(
     exp_dir: str,
+    updates: Sequence[int] | None = None,
+    *,
     trials: Sequence[str] | None = None,
     at: int | None = None,
-    updates: Sequence[int] | None = None,
     out: str | None = None,
     log: Log = _say,
 ) -> str:
@@ -251,8 +260,7 @@ def newcomers(
     from trainables.newcomer import newcomer
 
     out = out or columns.evaluations_dir(exp_dir)
-    names = choose(exp_dir, trials)
-    pairs = {t: pair_of(exp_dir, t, at) for t in names}
+    pairs = chosen_pairs(exp_dir, trials, at)
     budgets = sorted(set(updates or BUDGETS))
     for t, pair in pairs.items():
         ds = load_dataset(pair.cfg.data, size=pair.cfg.agent.canvas_size)

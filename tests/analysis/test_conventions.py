@@ -64,7 +64,7 @@ def test_convention_metrics_on_a_fake_experiment(experiment):
     assert len(per_trial) == 9 + 3  # 9 trials + images once per seed
     assert (per_trial.loc[per_trial["setting"] != "images", "iteration"] == 40).all()
     assert per_trial["symbolicity"].min() == pytest.approx(1.0)  # the fake canvases are separable
-    sym, sem = cv.convention_metrics(r, per_trial=per_trial)
+    sym, sem = cv.convention_metrics(per_trial)
     assert sym["label"].tolist() == ["images", "complete", "complete (γ=0.95)", "max-step"]
     assert sym["n_seeds"].tolist() == [3, 3, 3, 3]
     s = per_trial[per_trial["trial"].str.startswith("max-step")]["semanticity"]
@@ -193,7 +193,7 @@ def test_both_measures_side_by_side_on_a_fake_experiment(experiment):
     assert ref.loc["complete_s1_g0.85", "semanticity"] == pytest.approx(direct)
     # the fake trials draw too few canvases a class for the reference's 7-a-class split
     assert ref["symbolicity"].isna().all()
-    sym, sem = cv.convention_metrics(r, per_trial=per_trial)
+    sym, sem = cv.convention_metrics(per_trial)
     assert sym["measure"].tolist() == ["ours"] * 4
     assert sem["measure"].tolist() == ["ours"] * 4 + ["reference"] * 4
     with pytest.raises(UserError, match="unknown convention measure word2vec"):
@@ -212,7 +212,7 @@ def test_table2_intervals_against_hand_computed_numbers():
         [{"trial": f"{s}_s{i}", "setting": s, "seed": i, "gamma": g, "iteration": 40,
           "symbolicity": v, "semanticity": v} for s, g, vs in rows for i, v in enumerate(vs)]
     )  # fmt: skip
-    sym, sem = cv.convention_metrics(None, per_trial=per_trial)
+    sym, sem = cv.convention_metrics(per_trial)
     got = sem.set_index("label")[["ci_low", "ci_high"]]
     assert got.loc["complete"].tolist() == pytest.approx([0.2, 0.5], abs=1e-12)
     assert got.loc["max-step"].tolist() == pytest.approx([0.25, 1.0], abs=1e-12)
