@@ -21,7 +21,7 @@ from analysis.load import NoData, Results  # noqa: E402
 
 def one_thread():
     """BLAS/OpenMP on one thread: these problems are tiny, and on a few cores the threads'
-    spinning made the probe and t-SNE ~10x slower (measured on 2 cores)."""
+    spinning makes the probe and t-SNE ~10x slower."""
     from threadpoolctl import threadpool_limits
 
     return threadpool_limits(limits=1)

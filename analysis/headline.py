@@ -77,7 +77,8 @@ def to_markdown(table: pd.DataFrame) -> str:
 
 
 PASS = {"complete": (">=", 0.80), "one-step": ("<=", 0.45)}
-"""The contrast's targets on the seen test games (issue "The paper on a laptop")."""
+"""The contrast's targets on the seen test games: complete learns, one-step does not
+(the targets line of docs/results.md)."""
 
 
 def targets(table: pd.DataFrame) -> str:

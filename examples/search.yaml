@@ -24,9 +24,9 @@ max_failures: 1
 search:
   space:
     lr: {loguniform: [1.0e-4, 1.0e-3]}           # quick: 3e-4; the probes tried 5e-4 to 1e-3
-    sender_lr: {loguniform: [3.0e-6, 1.0e-4]}    # quick: 1e-5; earlier 3e-5
+    sender_lr: {loguniform: [3.0e-6, 1.0e-4]}    # quick: 1e-5; the probes tried 1e-5 and 3e-5
     wait_bias: {uniform: [-4.0, 0.0]}            # waiting-rule.md tried -2 and -4
-    batch_size: {choice: [32, 64]}               # quick: 64; earlier 32
+    batch_size: {choice: [32, 64]}               # quick: 64; the probes tried 32 and 64
   num_samples: 12       # points, each run on seeds 0, 1 and 2
   algorithm: random     # or optuna / hyperopt: pip install -e ".[optuna]"
   scheduler: asha

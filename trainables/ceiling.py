@@ -1,4 +1,5 @@
-"""How well a receiver *could* read the fixed pretrained sender's canvases (issue "contrast").
+"""How well a receiver *could* read the fixed pretrained sender's canvases
+(docs/experiments/ceilings.md holds what it found).
 
 Before any game is played: the pretrained sender draws every image's line drawing for T
 steps, greedy and without noise; for each k = 1..T a fresh receiver of the configured kind

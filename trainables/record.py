@@ -6,8 +6,8 @@ only on the dataset's fixed test games, so every trial of an experiment records 
 games. Each game becomes one row: the canvas after every step up to the one the game ended
 at, the receiver's M + 1 probabilities at each of those steps, the target, the choice, and
 the sender's line drawing, its image and the context images, all images as PNG bytes. The
-last three never change, so they are in the rows of iteration 0 only (empty elsewhere): they
-were 86 % of the bytes of an evaluation point (docs/benchmarks.md).
+last three never change, so they are in the rows of iteration 0 only (empty elsewhere): in
+every row they would make 86 % of an evaluation point's bytes (docs/benchmarks.md, games/).
 """
 
 from __future__ import annotations

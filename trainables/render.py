@@ -56,9 +56,8 @@ def density(strokes: torch.Tensor, size: int, sigma: float, samples: int) -> tor
 
 
 # Beyond 6.3 sigma (exp(-20) = 2e-9) the 1-D profile is set to 0: the products of far tails
-# would otherwise be subnormal floats, which x86 CPUs handle many times slower (with the
-# closed-form composite: forward + backward of 32 x 5 strokes at 64 px, one thread, from
-# 61 to 11 ms on this project's CPU; docs/benchmarks.md).
+# would otherwise be subnormal floats, which x86 CPUs handle many times slower (forward +
+# backward of 32 x 5 strokes at 64 px on one thread: ~5x; docs/benchmarks.md).
 TAIL = 20.0
 
 

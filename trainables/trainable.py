@@ -33,7 +33,7 @@ def resolve_device(name: str) -> torch.device:
 
 
 TEST_CHUNK = 64
-"""Test games played at once: 256 raised a quick trial's peak memory by ~380 MB."""
+"""Test games played at once: a chunk of 256 adds ~380 MB to a quick trial's peak memory."""
 
 
 def lr_schedule(o, i: int) -> tuple[float, float]:

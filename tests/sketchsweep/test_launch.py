@@ -207,7 +207,7 @@ def test_fake_grid_retries_from_checkpoints_and_rerun_reruns_nothing(
     spans = intervals(exp)
     assert max_overlap(spans) >= 2, spans  # trials ran side by side (retries blur the spans)
     assert (exp / "grid.yaml").read_text() == path.read_text()
-    from ray import tune  # Tune's own reader finds each trial's reported metrics (issue 32)
+    from ray import tune  # Tune's own reader finds each trial's reported metrics
 
     frame = tune.ExperimentAnalysis(str(exp)).dataframe()
     assert len(frame) == 4 and (frame["iteration"] == 6).all() and (frame["val_acc"] == 0.4).all()

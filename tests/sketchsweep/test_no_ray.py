@@ -1,6 +1,6 @@
-"""The commands that run without Ray never import it (issue "Correct on every thread
-count"): ``trial``, ``data``, ``ceiling``, ``bench``, ``evaluate`` and ``analyze``, each run in one fresh
-interpreter, in turn, with ``sys.modules`` read after each."""
+"""The commands that run without Ray never import it: ``trial``, ``data``, ``ceiling``,
+``bench``, ``evaluate`` and ``analyze``, each run in one fresh interpreter, in turn, with
+``sys.modules`` read after each."""
 
 from __future__ import annotations
 

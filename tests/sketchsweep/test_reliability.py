@@ -1,4 +1,4 @@
-"""What happens when things fail (issue 7): a killed driver, a killed trial worker, a trial
+"""What happens when things fail: a killed driver, a killed trial worker, a trial
 that diverges, damaged files on disk, and bad input refused before any trial starts.
 
 Real trials of a toy dataset on local Ray (2 CPUs); the tests marked slow run whole sweeps.

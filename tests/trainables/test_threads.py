@@ -1,4 +1,4 @@
-"""Gradients do not depend on the torch thread count (issue "Correct on every thread count").
+"""Gradients do not depend on the torch thread count.
 
 oneDNN's channels_last BatchNorm backward on CPU sums in an order that depends on the thread
 count: the same loss through a training-mode BatchNorm sender gave gradients 1e-2 apart
