@@ -123,7 +123,9 @@ def composite(canvas, strokes, size: int, sigma: float, samples: int, maps_fn=st
     return out[:, None]
 
 
-def allpairs_stroke_maps(strokes: torch.Tensor, size: int, sigma: float, samples: int) -> torch.Tensor:
+def allpairs_stroke_maps(
+    strokes: torch.Tensor, size: int, sigma: float, samples: int
+) -> torch.Tensor:
     """``stroke_maps`` the straightforward way, the reference for tests and the bench.
 
     strokes [N, 6] -> [N, size, size]: the same arc-length weights and saturation, but every

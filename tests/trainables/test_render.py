@@ -90,13 +90,13 @@ def _centre_line(size: int, stroke: list[float], samples: int = 16) -> torch.Ten
 ], ids=["diagonal", "arc", "hook"])
 def test_no_stroke_has_gaps(size, stroke):
     """The centre line of a long stroke stays above 0.8 everywhere and within 15 % of its own
-    peak (a centre line's density is ~1: 0.95 after the saturation). At 16 samples, the old
-    paper preset's, the diagonal at 128 px fell to 0.00 between samples."""
+    peak (a centre line's density is ~1: 0.95 after the saturation). Without the floor, at 16
+    samples, the diagonal at 128 px falls to 0.00 between samples (the next test)."""
     line = _centre_line(size, stroke)
     assert line.min() > 0.8 and line.min() > 0.85 * line.max(), (line.min(), line.max())
 
 
-def test_sixteen_samples_were_dotted():
+def test_sixteen_samples_are_dotted():
     """What the floor guards against: the same diagonal with 16 samples forced."""
     r = Renderer(128, 1.0, 16)
     r.samples = 16
