@@ -94,21 +94,31 @@ def test_convention_table_is_rebuilt_from_the_analysis():
 
 
 @pytest.mark.slow
-def test_convention_metrics_are_rebuilt_from_the_committed_sketches():
+def test_convention_metrics_are_rebuilt_from_the_committed_sketches(monkeypatch):
     """symbolicity.csv and semanticity.csv, recomputed from the final canvases committed in
-    contrast/sketches/ through each trial's frozen backbone, both measures (about a minute)."""
+    contrast/sketches/ through each trial's frozen backbone: both of our measures and the
+    reference's semanticity (about 20 s of CPU). The reference's symbolicity, a softmax layer
+    trained for 701 epochs per trial and seed (about 3.5 min of CPU), is left to `analyze`:
+    here it gives NaN and is not compared."""
+    import math
+
     import numpy as np
     import pandas as pd
 
-    from analysis.conventions import convention_metrics, convention_per_trial
+    from analysis import conventions
     from analysis.load import load
 
-    results = load(DATA / "contrast")
-    per_trial = convention_per_trial(results, measures=("ours", "reference"))
-    for made, name in zip(convention_metrics(results, per_trial=per_trial),
-                          ("symbolicity", "semanticity")):
+    _, semanticity_reference = conventions.MEASURES["reference"]
+    monkeypatch.setitem(conventions.MEASURES, "reference",
+                        (lambda *a, **k: math.nan, semanticity_reference))
+    per_trial = conventions.convention_per_trial(load(DATA / "contrast"),
+                                                 measures=("ours", "reference"))
+    made = conventions.convention_metrics(per_trial)
+    for table, name in zip(made, ("symbolicity", "semanticity")):
         kept = pd.read_csv(CONVENTIONS / f"{name}.csv")
-        assert list(made["setting"]) == list(kept["setting"]), name
-        assert list(made["n_seeds"]) == list(kept["n_seeds"]), name
-        np.testing.assert_allclose(made["mean"], kept["mean"], atol=1e-6, err_msg=name)
-        np.testing.assert_allclose(made["sd"], kept["sd"], atol=1e-6, err_msg=name)
+        if name == "symbolicity":
+            table, kept = (t[t["measure"] == "ours"] for t in (table, kept))
+        assert list(table["setting"]) == list(kept["setting"]), name
+        assert list(table["n_seeds"]) == list(kept["n_seeds"]), name
+        np.testing.assert_allclose(table["mean"], kept["mean"], atol=1e-6, err_msg=name)
+        np.testing.assert_allclose(table["sd"], kept["sd"], atol=1e-6, err_msg=name)

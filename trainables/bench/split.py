@@ -9,7 +9,6 @@ import functools
 import time
 from collections import defaultdict
 
-from trainables.bench.baseline import allpairs_stroke_maps
 from trainables.bench.timing import median_time, sync, timed
 
 COMPONENTS = ("data", "sender", "renderer", "backbone", "heads", "optimiser", "other")
@@ -17,41 +16,15 @@ COMPONENTS = ("data", "sender", "renderer", "backbone", "heads", "optimiser", "o
 _MISSING = object()
 
 
-_PARTS = ("sender", "receiver", "value")
-_OPTS = ("opt_sender", "opt_receiver", "opt_value")
+def snapshot(trial) -> dict:
+    """A copy of ``Trial.state``: weights, optimiser states, random streams and iteration, in
+    memory on any device."""
+    return copy.deepcopy(trial.state())
 
 
-def snapshot(trial) -> tuple:
-    """Weights, optimiser states, random streams and iteration, in memory on any device.
-
-    Not Trial.state_bytes/load_bytes: those round-trip generator states through
-    map_location, and a generator state must stay a CPU tensor.
-    """
-    import torch
-
-    a = trial.agents
-    return (
-        {k: copy.deepcopy(getattr(a, k).state_dict()) for k in _PARTS},
-        {k: copy.deepcopy(getattr(trial, k).state_dict()) for k in _OPTS},
-        trial.data_gen.get_state(),
-        trial.play_gen.get_state(),
-        trial.iteration,
-        torch.get_rng_state(),  # dropout's masks
-    )
-
-
-def restore(trial, snap: tuple) -> None:
-    import torch
-
-    mods, opts, data_state, play_state, iteration, rng = snap
-    torch.set_rng_state(rng)
-    for k in _PARTS:
-        getattr(trial.agents, k).load_state_dict(mods[k])
-    for k in _OPTS:  # a copy: Adam updates its loaded state tensors in place
-        getattr(trial, k).load_state_dict(copy.deepcopy(opts[k]))
-    trial.data_gen.set_state(data_state)
-    trial.play_gen.set_state(play_state)
-    trial.iteration = iteration
+def restore(trial, snap: dict) -> None:
+    """Put ``trial`` back to ``snap``; a copy, since Adam updates its loaded state in place."""
+    trial.load_state(copy.deepcopy(snap))
 
 
 @contextlib.contextmanager
@@ -187,10 +160,11 @@ def measure_split(trial, iterations: int) -> dict[str, dict[str, float]]:
 
 
 def bench_renderer(trial, repeats: int) -> dict[str, float]:
-    """Our Renderer vs all-pairs composites of the same strokes, forward + backward."""
+    """Our Renderer vs the all-pairs composite of the same strokes (render.allpairs_stroke_maps),
+    forward + backward, and forward alone."""
     import torch
 
-    from trainables.render import composite, naive_stroke_maps
+    from trainables.render import allpairs_stroke_maps, composite
 
     r, dev, cfg = trial.agents.renderer, trial.device, trial.cfg
     g = torch.Generator(dev).manual_seed(0)
@@ -198,6 +172,10 @@ def bench_renderer(trial, repeats: int) -> dict[str, float]:
         cfg.optim.batch_size, cfg.game.strokes_per_step, 6, generator=g, device=dev
     )
     canvas = torch.zeros(strokes.shape[0], 1, r.size, r.size, device=dev)
+    draws = {
+        "ours": lambda c, x: r(c, x),
+        "allpairs": lambda c, x: composite(c, x, r.size, r.sigma, r.samples, allpairs_stroke_maps),
+    }
 
     def run(draw):
         x = strokes.clone().requires_grad_(True)
@@ -205,31 +183,17 @@ def bench_renderer(trial, repeats: int) -> dict[str, float]:
         out.sum().backward()
         return out.detach()
 
-    ours = lambda c, x: r(c, x)  # noqa: E731
-    allpairs = lambda c, x: composite(c, x, r.size, r.sigma, r.samples, allpairs_stroke_maps)  # noqa: E731
-    segments = lambda c, x: composite(c, x, r.size, r.sigma, r.samples, naive_stroke_maps)  # noqa: E731
-    t = {
-        k: median_time(lambda f=f: run(f), dev, repeats)
-        for k, f in (("ours", ours), ("allpairs", allpairs), ("segments", segments))
-    }
-    out = {k: run(f) for k, f in (("ours", ours), ("allpairs", allpairs), ("segments", segments))}
-
     def fwd(draw):
         with torch.no_grad():
             return draw(canvas, strokes)
 
-    t_fwd = {
-        k: median_time(lambda f=f: fwd(f), dev, repeats)
-        for k, f in (("ours", ours), ("segments", segments))
-    }
+    t = {k: median_time(lambda f=f: run(f), dev, repeats) for k, f in draws.items()}
+    t_fwd = {k: median_time(lambda f=f: fwd(f), dev, repeats) for k, f in draws.items()}
+    out = {k: run(f) for k, f in draws.items()}
     return {
         "ours_s": t["ours"],
         "allpairs_s": t["allpairs"],
-        "segments_s": t["segments"],
-        # the issue's straightforward renderer: all-pairs pixel-to-segment distances
-        "ratio": t["segments"] / t["ours"],
-        "ratio_forward": t_fwd["segments"] / t_fwd["ours"],
-        "ratio_allpairs_samples": t["allpairs"] / t["ours"],
+        "ratio": t["allpairs"] / t["ours"],
+        "ratio_forward": t_fwd["allpairs"] / t_fwd["ours"],
         "max_abs_diff_allpairs": (out["ours"] - out["allpairs"]).abs().max().item(),
-        "max_abs_diff_segments": (out["ours"] - out["segments"]).abs().max().item(),
     }
