@@ -37,14 +37,14 @@ def test_each_run_names_its_command_and_commit(folder):
         assert line and "python -m sketchsweep" in line and "commit" in line, trial
 
 
-@pytest.mark.parametrize("folder", EXPERIMENTS, ids=[p.name for p in EXPERIMENTS])
-def test_table1_row_is_rebuilt_from_the_parquet(folder):
-    """Each setting's "ours" cells of the page's Table 1: mean ± SD over seeds in %, steps in
-    brackets, seen, unseen instance and unseen class, as ``analysis.tables.table1`` makes them."""
+def test_table1_row_is_rebuilt_from_the_parquet():
+    """Each setting's "ours" cells of the page's Table 1, from the five-seed contrast: mean ± SD
+    over seeds in %, steps in brackets, seen, unseen instance and unseen class, as
+    ``analysis.tables.table1`` makes them."""
     from analysis.load import load
     from analysis.tables import table1
 
-    t = table1(load(folder).evals)
+    t = table1(load(DATA / "contrast").evals)
     for label, rows in t.groupby("label", sort=False):
         by = rows.set_index("split")
         cells = " | ".join(
