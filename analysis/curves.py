@@ -131,9 +131,17 @@ def plot_curves(
     return save_figure(curves_figure(metrics, value, smooth, ylabel), out_png)
 
 
-def plot_steps(metrics: pd.DataFrame, out_png: str | Path, smooth: int = 1) -> Path:
-    """Average sender steps of the validation games over iterations (Fig. 3b)."""
-    return plot_curves(metrics, out_png, value="val_steps", smooth=smooth)
+STEPS_WINDOW = 25
+"""Iterations in the trailing mean of Fig. 3b's training steps (analysis.headline's window)."""
+
+
+def plot_steps(metrics: pd.DataFrame, out_png: str | Path, smooth: int = STEPS_WINDOW) -> Path:
+    """Average sender steps of the training games over iterations, a trailing mean over
+    ``smooth`` iterations (Fig. 3b). The training games are played at every iteration, so the
+    early rise shows; validation (``val_steps``) comes every ``val_every`` iterations and can
+    miss it."""
+    ylabel = f"average steps (training games, {smooth}-iteration mean)" if smooth > 1 else None
+    return plot_curves(metrics, out_png, value="train_steps", smooth=smooth, ylabel=ylabel)
 
 
 def kstep_figure(

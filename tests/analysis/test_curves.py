@@ -128,3 +128,21 @@ def test_an_accuracy_band_stays_within_0_and_1(experiment):
         )
         assert ys.min() == pytest.approx(0.0) and ys.max() == pytest.approx(top or 4.5 + 4.5 * 2**0.5), value
         plt.close(fig)
+
+
+def test_steps_figure_draws_the_training_games_smoothed(experiment):
+    """Fig. 3b is the training games' steps at every iteration, a trailing mean over the
+    window per trial then the mean over seeds, so the early rise shows (validation comes only
+    every val_every iterations)."""
+    import numpy as np
+
+    m = load(experiment).metrics
+    fig = curves.curves_figure(m, "train_steps", smooth=curves.STEPS_WINDOW)
+    ys = [np.asarray(ln.get_ydata()) for ln in fig.axes[0].get_lines()]
+    for _, g in m.groupby(["setting", "gamma"]):
+        per_trial = g.sort_values("iteration").groupby("trial")["train_steps"].transform(
+            lambda s: s.rolling(curves.STEPS_WINDOW, min_periods=1).mean())
+        want = per_trial.groupby(g["iteration"]).mean().sort_index().to_numpy()
+        assert any(len(y) == len(want) and np.allclose(y, want) for y in ys)
+        assert len(want) == g["iteration"].nunique() > g["val_steps"].notna().sum()
+    assert "training steps" in fig.axes[0].get_title()
