@@ -136,7 +136,7 @@ def check_data(trials: list) -> None:
     from trainables.data import SPLITS, load_dataset, test_games
 
     cfg = trials[0]
-    ds = load_dataset(cfg.data, size=cfg.agent.canvas_size)
+    ds = load_dataset(cfg.data, size=cfg.renderer.canvas_size)
     for split in SPLITS:
         test_games(ds, split)
 

@@ -174,7 +174,7 @@ def evaluate(
         data = data_of(pair.cfg)
         trained = trained_classes(exp_dir, t) if data is not None else None
         key = json.dumps([None if data is None else dataclasses.asdict(data),
-                          dataclasses.asdict(pair.cfg.data), pair.cfg.agent.canvas_size, trained])  # fmt: skip
+                          dataclasses.asdict(pair.cfg.data), pair.cfg.renderer.canvas_size, trained])  # fmt: skip
         if key not in cache:
             cache[key] = evaluation_data(pair.cfg, data, trained)
             log(f"{columns.set_name(dataset)}: {cache[key].note}")
@@ -255,7 +255,7 @@ def newcomers(
     pairs = {t: pair_of(exp_dir, t, at) for t in names}
     budgets = sorted(set(updates or BUDGETS))
     for t, pair in pairs.items():
-        ds = load_dataset(pair.cfg.data, size=pair.cfg.agent.canvas_size)
+        ds = load_dataset(pair.cfg.data, size=pair.cfg.renderer.canvas_size)
         rows = newcomer(pair, _pretrained(exp_dir, pair, ds, log), budgets, dataset=ds)
         write_part(out, "newcomer", columns.point_part(t, pair.iteration), rows)
         top = [r["acc"] for r in rows if r["updates"] == budgets[-1] and r["split"] == "seen"

@@ -31,6 +31,7 @@ import yaml
 
 from trainables.columns import flat_trial_name
 from trainables.config import (
+    SENDER_SPEC_FIELDS,
     SETTING_TABLE,
     TrialConfig,
     check,
@@ -123,9 +124,7 @@ class Grid:
         ``searched`` (so it is named as ``sender_name`` names its searched trials')."""
         if self.search is None:
             return self.trials()
-        from trainables.pretrain import KEY_FIELDS, LATER_KEY_FIELDS
-
-        points = self.search.sender_points((*KEY_FIELDS, *LATER_KEY_FIELDS))
+        points = self.search.sender_points(SENDER_SPEC_FIELDS)
         flats = [{**c.to_flat(), **p, "searched": ",".join(p)} for c in self.trials() for p in points]
         return [make_config("paper", **f) for f in flats]
 
@@ -254,10 +253,8 @@ def parse(raw: Any, path: str = "<grid>") -> Grid:
 def sender_name(cfg: TrialConfig) -> str:
     """The name of the trial of ``Grid.sender_trials`` whose sender ``cfg`` gets: its own, or
     for a searched trial its cross's with only the drawn fields that decide the sender."""
-    from trainables.pretrain import KEY_FIELDS, LATER_KEY_FIELDS
-
     flat = cfg.to_flat()
-    drawn = [n for n in cfg.point if n in (*KEY_FIELDS, *LATER_KEY_FIELDS)]
+    drawn = [n for n in cfg.point if n in SENDER_SPEC_FIELDS]
     return flat_trial_name({**flat, "searched": ",".join(drawn)})
 
 
@@ -300,10 +297,8 @@ def _search(v: Any, preset: str, overrides: dict[str, Any], path: str) -> Search
     def check_value(name: str, value: Any) -> None:
         check_batch(make_config(preset, **{**overrides, name: value}))
 
-    from trainables.pretrain import KEY_FIELDS, LATER_KEY_FIELDS
-
     try:
-        return search.parse(v, check_value, (*KEY_FIELDS, *LATER_KEY_FIELDS))
+        return search.parse(v, check_value, SENDER_SPEC_FIELDS)
     except UserError as e:
         raise GridError(f"{path}: {e}") from None
 

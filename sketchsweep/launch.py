@@ -305,11 +305,11 @@ def pretrain(trials: list) -> tuple[dict[str, bytes], dict[str, str]]:
     datasets: dict[Any, Any] = {}
     keys: dict[str, tuple[str, Any]] = {}
     for cfg in trials:
-        where = (cfg.data, cfg.agent.canvas_size)
+        where = (cfg.data, cfg.renderer.canvas_size)
         if where not in datasets:
             progress.doing(f"loading the dataset {cfg.data.dataset}", tell=False)
-            datasets[where] = load_dataset(cfg.data, size=cfg.agent.canvas_size)
-        keys[cfg.name] = (pt.sender_key(cfg, datasets[where]), where)
+            datasets[where] = load_dataset(cfg.data, size=cfg.renderer.canvas_size)
+        keys[cfg.name] = (pt.sender_key(cfg.sender_spec, datasets[where]), where)
     senders: dict[str, bytes] = {}
     sender_of: dict[str, str] = {}
     by_key: dict[str, str] = {}

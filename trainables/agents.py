@@ -9,7 +9,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from trainables.config import TrialConfig
+from trainables.config import RendererConfig, SenderSpec, TrialConfig
 from trainables.receiver import Receiver
 from trainables.render import Renderer
 from trainables.sender import Sender
@@ -106,13 +106,13 @@ def fold_batchnorm(backbone: torch.nn.Module) -> torch.nn.Module:
     return backbone
 
 
-def make_renderer(cfg: TrialConfig) -> Renderer:
-    a = cfg.agent
-    return Renderer(a.canvas_size, a.line_width, a.curve_samples)
+def make_renderer(r: RendererConfig) -> Renderer:
+    return Renderer(r.canvas_size, r.line_width, r.curve_samples)
 
 
-def make_sender(cfg: TrialConfig) -> Sender:
-    return Sender(cfg.game.strokes_per_step, cfg.agent.sender_width, cfg.agent.sender_norm)
+def make_sender(spec: SenderSpec) -> Sender:
+    """A fresh sender of the shape ``spec`` pretrains (a trial's: ``cfg.sender_spec``)."""
+    return Sender(spec.strokes_per_step, spec.sender.sender_width, spec.sender.sender_norm)
 
 
 def build_agents(
@@ -124,24 +124,23 @@ def build_agents(
     on CUDA, never on CPU, where bf16 is slower (tests switch ``Embed.autocast`` on)."""
     from trainables.backbones import load_backbone
 
+    r = cfg.receiver
     if backbone is None:
-        a = cfg.agent
-        backbone = load_backbone(a.backbone, a.backbone_weights, a.feature_dropout, a.backbone_input)
-    backbone = fold_batchnorm(backbone).to(device).eval().use_frozen_ops(cfg.agent.frozen_ops)
+        backbone = load_backbone(r.backbone, r.backbone_weights, r.feature_dropout, r.backbone_input)
+    backbone = fold_batchnorm(backbone).to(device).eval().use_frozen_ops(r.frozen_ops)
     autocast = cfg.backbone_bf16 and device.type == "cuda"
     backbone = backbone.to(memory_format=torch.channels_last)
     dim = backbone.feature_dim
-    a = cfg.agent
-    value = ValueNet(dim, a.embed_dim)
-    if a.value_init == "zero":
+    value = ValueNet(dim, r.embed_dim)
+    if r.value_init == "zero":
         with torch.no_grad():
             value.mlp[-1].weight.zero_()
             value.mlp[-1].bias.zero_()
     agents = Agents(
-        make_sender(cfg),
-        Receiver(dim, a.embed_dim, a.wait_bias, a.scale_logits),
+        make_sender(cfg.sender_spec),
+        Receiver(dim, r.embed_dim, r.wait_bias, r.scale_logits),
         value,
-        make_renderer(cfg),
+        make_renderer(cfg.renderer),
         Embed(backbone, autocast),
     )
     agents.backbone = backbone  # registered as a submodule only to move with .to()

@@ -16,13 +16,14 @@ import threading
 import urllib.request
 from collections.abc import Callable
 from pathlib import Path
+from typing import get_args
 
 import torch
 import torch.nn.functional as F
 from efficientnet_lite_pytorch.utils import Conv2dDynamicSamePadding
 from torch import nn
 
-from trainables.config import BACKBONE_INPUTS, BACKBONE_NAMES
+from trainables.config import BackboneInput, BackboneName
 from trainables.errors import UserError
 from trainables.files import atomic_output
 from trainables.frozen import frozen_ops
@@ -39,7 +40,7 @@ class BackboneError(UserError):
     """A backbone name or weights file that cannot be used; the message names the fix."""
 
 
-INPUTS = BACKBONE_INPUTS
+INPUTS = get_args(BackboneInput)
 """How f_R sees its input: ImageNet mean/std on RGB (ours), or [ref]'s raw [0, 1] BGR."""
 
 
@@ -330,17 +331,17 @@ def _load_state(net: nn.Module, path: Path, name: str, assign: bool = False) -> 
 
 
 def _build(name: str) -> Callable[[str, bool, float], Backbone]:
-    """The builder of config.BACKBONE_NAMES entry ``name``."""
+    """The builder of config.BackboneName entry ``name``."""
     if name == "vgg16":
         return _vgg16
     n = name.removeprefix("efficientnet_lite")
     if not n.isdigit():
-        raise ImportError(f"backbone {name!r} of trainables.config.BACKBONE_NAMES has no builder")
+        raise ImportError(f"backbone {name!r} of trainables.config.BackboneName has no builder")
     return _efficientnet_lite(int(n))
 
 
 BACKBONES: dict[str, Callable[[str, bool, float], Backbone]] = {
-    name: _build(name) for name in BACKBONE_NAMES
+    name: _build(name) for name in get_args(BackboneName)
 }
 
 

@@ -60,15 +60,15 @@ def ceiling(
     a, m, t_max = trial.agents, cfg.game.num_choices, steps or cfg.game.max_steps
     feats = {s: _canvas_feats(trial, s, t_max) for s in MEASURED}
     games = {s: test_games(trial.ds, s, num_choices=m) for s in MEASURED}
-    blank = a.embed(torch.zeros(1, 1, cfg.agent.canvas_size, cfg.agent.canvas_size,
+    blank = a.embed(torch.zeros(1, 1, cfg.renderer.canvas_size, cfg.renderer.canvas_size,
                                 device=trial.device))
     tail = a.embed.tail
     acc = {s: [] for s in MEASURED}
     for k in range(1, t_max + 1):
         torch.manual_seed(cfg.seed * 1000 + k)
         gen = torch.Generator().manual_seed(cfg.seed * 1000 + k)
-        rec = Receiver(a.receiver.key.in_features, cfg.agent.embed_dim, 0.0,
-                       cfg.agent.scale_logits).to(trial.device)
+        rec = Receiver(a.receiver.key.in_features, cfg.receiver.embed_dim, 0.0,
+                       cfg.receiver.scale_logits).to(trial.device)
         opt = torch.optim.Adam(rec.parameters(), lr=cfg.optim.lr)
 
         def logits(split, sender, ctx, train, k=k, rec=rec):

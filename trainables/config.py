@@ -1,19 +1,24 @@
-"""Typed, frozen configuration of one trial, one dataclass per concern.
+"""Typed, frozen configuration of one trial, one dataclass per concern: the game, the data,
+the receiver, the sender, the renderer, the sender's pretraining, the optimisation, and the
+trial itself holding them.
 
 A grid's ``overrides`` and ``sketchsweep trial --set key=value`` address fields by
 their flat name (``batch_size``, ``canvas_size``...): every field name is unique
-across the four dataclasses, and an unknown name is an error. Every field declares its
-domain beside it (``_num``, ``_one_of``, ``_text``, ``_flag``); ``validate`` refuses a value
-outside it in one line, whoever builds the config.
+across the parts, and an unknown name is an error. Every field declares its domain where it
+is declared: a number's range beside it (``_num``), a choice's values in its ``Literal``
+type, any string or true / false by its type; ``validate`` refuses a value outside it in one
+line, whoever builds the config.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+import typing
 from collections.abc import Collection
 from dataclasses import dataclass, field, fields
-from typing import Any
+from typing import Any, Literal
 
 from trainables.errors import UserError
 
@@ -49,17 +54,17 @@ SETTINGS = tuple(SETTING_TABLE)
 the table is a setting like the others (tests/trainables/test_game.py adds one)."""
 
 
-BACKBONE_NAMES = ("efficientnet_lite0", "efficientnet_lite1", "efficientnet_lite2", "vgg16")
+BackboneName = Literal["efficientnet_lite0", "efficientnet_lite1", "efficientnet_lite2", "vgg16"]
 """The receiver backbones f_R; trainables.backbones.BACKBONES builds each of them."""
-BACKBONE_INPUTS = ("raw_bgr", "imagenet")
+BackboneInput = Literal["raw_bgr", "imagenet"]
 """How f_R sees its input (trainables.backbones.INPUTS)."""
-SENDER_NORMS = ("batch", "group")
+SenderNorm = Literal["batch", "group"]
 """The sender's normalisations: BatchNorm [ref] or GroupNorm (trainables.sender)."""
-SKETCH_METHODS = ("auto", "dataset", "xdog", "canny")
-"""The sender's line drawings f_S (trainables.data.SKETCH_METHODS)."""
-PRETRAIN_WEIGHTS = ("mean", "discounted")
-VALUE_INITS = ("default", "zero")
-DEVICES = ("auto", "cpu", "cuda")
+SketchMethod = Literal["auto", "dataset", "xdog", "canny"]
+"""The sender's line drawings f_S (trainables.data)."""
+PretrainWeights = Literal["mean", "discounted"]
+ValueInit = Literal["default", "zero"]
+Device = Literal["auto", "cpu", "cuda"]
 
 
 class ConfigError(UserError):
@@ -155,22 +160,15 @@ def _num(
 
 
 def _one_of(default: str, options: Collection[str]) -> Any:
-    """A choice field taking the strings in ``options``."""
+    """A choice field taking the strings in ``options`` as they are at each check (a live
+    mapping: SETTING_TABLE); a fixed choice is a ``Literal`` type instead."""
     return field(default=default, metadata={"domain": OneOf(options)})
-
-
-def _text(default: str) -> Any:
-    """A free string field (a name or a path)."""
-    return field(default=default, metadata={"domain": Kind(str)})
-
-
-def _flag(default: bool) -> Any:
-    """A boolean field."""
-    return field(default=default, metadata={"domain": Kind(bool)})
 
 
 @dataclass(frozen=True)
 class GameConfig:
+    """The rules of a game and how a training game is played."""
+
     setting: str = _one_of("complete", SETTING_TABLE)
     """One of SETTINGS (SPEC section 4)."""
     gamma: float = _num(0.85, 0, 1, lo_open=True)
@@ -181,31 +179,36 @@ class GameConfig:
     """M, images in the receiver's context."""
     strokes_per_step: int = _num(5, 1)
     """Strokes the sender emits at every step."""
+    sender_noise: float = _num(0.0, 0)
+    """Std of the sender's Gaussian exploration in training games (ours, an experiment);
+    [ref]'s noise flag defaults to off and its commands never set it. Always 0 at test."""
     lam: float = _num(0.95, 0, 1)
     """Lambda of the lambda-returns [ref]."""
     timeout_reward: float = _num(0.0)
     """Reward of waiting through the last step T - 1, a failed game: [ref] 0 (``-step_cost``);
     -1 prices it as a wrong guess (ours, an experiment; docs/fidelity.md, row "waiting")."""
-    bootstrap_last: bool = _flag(True)
+    bootstrap_last: bool = True
     """Value waiting at the last step T - 1 by gamma v_phi(X_T), drawing one more step for
     X_T [ref], instead of by ``timeout_reward`` (which stays the reward the returns see)."""
-    mask_ended: bool = _flag(False)
+    mask_ended: bool = False
     """Leave the steps after a game ended out of the actor's and value's means (ours, an
     experiment). [ref] averages over every (game, step) recorded, an ended game's wait valued
     gamma v_phi at that step."""
-    must_choose_last: bool = _flag(False)
+    must_choose_last: bool = False
     """max-step and retrieve: the receiver must choose at the last step (ours, an experiment).
     [ref] samples its real M + 1 probabilities there, so it may still wait: a failed game."""
-    sender_image_distinct: bool = _flag(False)
+    sender_image_distinct: bool = False
     """The sender's image is never the context's target image (ours, an experiment; SPEC
     section 1). [ref] draws both from the class's images apart: the same one time in n."""
 
 
 @dataclass(frozen=True)
 class DataConfig:
-    dataset: str = _text("emoji40")
+    """The dataset, its line drawings and its split into the training and test sets."""
+
+    dataset: str = "emoji40"
     """'emoji40' (bundled) or a path to a Sketchy, reference-layout or class-folder tree."""
-    sketch: str = _one_of("auto", SKETCH_METHODS)
+    sketch: SketchMethod = "auto"
     """Sender's f_S: 'auto' (dataset sketch if shipped, else xdog), 'dataset', 'xdog' or 'canny'."""
     train_classes: int = _num(30, 2)
     """Training classes (seen and unseen-instance games)."""
@@ -222,53 +225,75 @@ class DataConfig:
 
 
 @dataclass(frozen=True)
-class AgentConfig:
-    canvas_size: int = _num(128, 16)
-    """Canvas and image side in pixels."""
-    backbone: str = _one_of("vgg16", BACKBONE_NAMES)
+class ReceiverConfig:
+    """The receiver (the frozen f_R and the K/Q projections) and the value net v_phi beside
+    it (trainables.agents.build_agents)."""
+
+    backbone: BackboneName = "vgg16"
     """Receiver's frozen f_R: 'vgg16' [ref], 'efficientnet_lite0', or the larger
     'efficientnet_lite1' / 'efficientnet_lite2' (extra ``lite``; ours, an experiment)."""
-    backbone_weights: str = _text("")
+    backbone_weights: str = ""
     """File with the backbone's weights ('' = the backbone's default place)."""
     embed_dim: int = _num(100, 1)
     """Width of the bias-free K/Q projections and of the value-net projections [ref]."""
-    backbone_input: str = _one_of("raw_bgr", BACKBONE_INPUTS)
+    backbone_input: BackboneInput = "raw_bgr"
     """How f_R sees images and canvases: 'raw_bgr' [ref] (BGR, [0, 1], no mean/std) or
     'imagenet' (RGB with ImageNet mean/std, what the backbone was trained on; ours)."""
     feature_dropout: float = _num(0.5, 0, 1, hi_open=True)
     """Dropout p on f_R's features in every training forward, fresh at each use [ref: VGG16's
     fc6 and fc7 dropout, on because the agents train in train mode]; off at evaluation. On
     EfficientNet it drops the pooled features, which [ref] has no counterpart of."""
-    scale_logits: bool = _flag(False)
+    scale_logits: bool = False
     """Multiply the receiver's logits by 1/sqrt(embed_dim) (ours, an experiment); [ref]: the
     raw dot product."""
     wait_bias: float = _num(0.0)
     """Constant added to the receiver's wait logit (ours, an experiment; 0 = SPEC and [ref]).
     Below 0 the untrained receiver prefers to choose; see docs/results.md for what that does
     under ``bootstrap_last``."""
-    frozen_ops: bool = _flag(True)
+    frozen_ops: bool = True
     """Back-propagate through f_R without storing its layers' inputs (trainables/frozen.py):
     the same gradients bit for bit, a third of the memory (engineering, not science; false
     only to measure what it saves: ``docs/experiments/scripts/ab_frozen_ops.py``)."""
+    value_init: ValueInit = "default"
+    """v_phi's output layer at init: 'default' [ref] (PyTorch's) or 'zero' (ours, an
+    experiment: v_phi = 0 at the start for every seed; docs/results.md)."""
+
+
+@dataclass(frozen=True)
+class SenderConfig:
+    """The sender network g_S (trainables.sender); the strokes it emits a step are the
+    game's ``strokes_per_step``."""
+
     sender_width: int = _num(64, 1)
     """Channels of the sender's first ResNet-18 stage (64 = ResNet-18)."""
-    sender_noise: float = _num(0.0, 0)
-    """Std of the sender's Gaussian exploration in training (ours, an experiment); [ref]'s
-    noise flag defaults to off and its commands never set it. Always 0 at test."""
-    sender_norm: str = _one_of("batch", SENDER_NORMS)
+    sender_norm: SenderNorm = "batch"
     """The sender's normalisation: 'batch' [ref] (BatchNorm, trained in pretraining, frozen in
     the game) or 'group' (GroupNorm; ours)."""
+
+
+@dataclass(frozen=True)
+class RendererConfig:
+    """The canvas and the differentiable renderer of the strokes (trainables.render)."""
+
+    canvas_size: int = _num(128, 16)
+    """Canvas and image side in pixels."""
     line_width: float = _num(1.0, 0, lo_open=True)
     """Stroke half-width in pixels of a 128 px canvas (scaled with the canvas)."""
     curve_samples: int = _num(16, 2)
     """At least this many points sampled along each Bezier stroke; the renderer takes more
     where the canvas needs them to keep strokes unbroken (render.min_samples: 61 at 64 px,
     121 at 128 px)."""
+
+
+@dataclass(frozen=True)
+class PretrainConfig:
+    """The sender's pretraining to draw the line drawings (trainables.pretrain)."""
+
     pretrain_iterations: int = _num(3000, 1)
     """Sender pretraining iterations (to draw the line drawing stroke by stroke)."""
     pretrain_batch: int = _num(32, 1)
     """Sender pretraining batch size."""
-    pretrain_weights: str = _one_of("mean", PRETRAIN_WEIGHTS)
+    pretrain_weights: PretrainWeights = "mean"
     """How pretraining weights the canvas distances d_1..d_T of the T steps: ``mean`` (ours:
     every step's canvas alike) or ``discounted`` (Learning to Paint's return of the per-step
     improvements, discount 0.95, which puts 0.74 of the weight on the final canvas)."""
@@ -282,13 +307,29 @@ class AgentConfig:
     weights depend on the thread count (float sums in another order, then 300 Adam steps
     apart), so one fixed count makes ``trial``, ``launch`` and ``pretrain-sender`` agree
     on one machine (GroupNorm, 1 stroke: held-out f1 0.741 with 1 thread, 0.714 with 2)."""
-    value_init: str = _one_of("default", VALUE_INITS)
-    """v_phi's output layer at init: 'default' [ref] (PyTorch's) or 'zero' (ours, an
-    experiment: v_phi = 0 at the start for every seed; docs/results.md)."""
+
+
+@dataclass(frozen=True)
+class SenderSpec:
+    """Everything pretraining reads of a trial (``TrialConfig.sender_spec``; trainables.pretrain
+    is handed this, never the trial's config): the sender it builds, the renderer it draws
+    with, its own schedule, the strokes of a step, the T steps it draws over (``max_steps``:
+    one-step shares complete's sender) and the line drawings it copies. Every field of it,
+    with the dataset's identity, is hashed into the cached sender's key (``pretrain.sender_key``),
+    so a field added to any of its parts keys the sender by itself."""
+
+    sender: SenderConfig
+    renderer: RendererConfig
+    pretrain: PretrainConfig
+    strokes_per_step: int
+    max_steps: int
+    sketch: SketchMethod
 
 
 @dataclass(frozen=True)
 class OptimConfig:
+    """The game's optimisers and their lr schedules."""
+
     iterations: int = _num(30000, 1)
     """Training iterations (paper 30k; [ref] 50k)."""
     batch_size: int = _num(64, 1)
@@ -311,9 +352,15 @@ class OptimConfig:
 
 @dataclass(frozen=True)
 class TrialConfig:
+    """One trial: its parts, and what is the trial's own (seed, schedule of evaluations,
+    where it runs)."""
+
     game: GameConfig = field(default_factory=GameConfig)
     data: DataConfig = field(default_factory=DataConfig)
-    agent: AgentConfig = field(default_factory=AgentConfig)
+    receiver: ReceiverConfig = field(default_factory=ReceiverConfig)
+    sender: SenderConfig = field(default_factory=SenderConfig)
+    renderer: RendererConfig = field(default_factory=RendererConfig)
+    pretrain: PretrainConfig = field(default_factory=PretrainConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
     seed: int = _num(0, 0)
     """Trial seed: initial weights, batches, exploration."""
@@ -325,22 +372,29 @@ class TrialConfig:
     """Play the three fixed test sets every this many iterations (and at the end)."""
     flush_every: int = _num(100, 1)
     """Write the buffered metrics and a checkpoint every this many iterations."""
-    keep_eval_checkpoints: bool = _flag(False)
+    keep_eval_checkpoints: bool = False
     """Also checkpoint at every evaluation point (iteration 0, every ``test_every``, the end)
     and keep those checkpoints, not only the newest two, so ``sketchsweep evaluate --at`` can
     play the pair at any of them (ours; their size: docs/layout.md)."""
-    device: str = _one_of("auto", DEVICES)
+    device: Device = "auto"
     """'auto' (cuda if present), 'cpu' or 'cuda'."""
     threads: int = _num(1, 1)
     """Torch CPU threads of this trial."""
-    backbone_bf16: bool = _flag(False)
+    backbone_bf16: bool = False
     """Run f_R's frozen trunk under bf16 autocast on CUDA (ours, engineering: faster, with
     bf16's rounding in the features and in the sender's gradient through them); [ref] and
     the default: float32. Float32 on CPU regardless."""
-    searched: str = _text("")
+    searched: str = ""
     """The fields a search sampled for this trial, comma-separated ('' outside a search;
     sketchsweep.search): their values name the trial (trainables.columns.trial_name) and are
     columns of its metrics, evals and games rows."""
+
+    @property
+    def sender_spec(self) -> SenderSpec:
+        """What this trial's pretrained sender is made from (SenderSpec)."""
+        g = self.game
+        return SenderSpec(self.sender, self.renderer, self.pretrain, g.strokes_per_step,
+                          g.max_steps, self.data.sketch)  # fmt: skip
 
     @property
     def rules(self) -> Setting:
@@ -372,14 +426,16 @@ class TrialConfig:
         return 1 if self.rules.one_step else self.game.max_steps
 
     def to_flat(self) -> dict[str, Any]:
-        out: dict[str, Any] = {}
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if dataclasses.is_dataclass(v):
-                out.update(dataclasses.asdict(v))
-            else:
-                out[f.name] = v
-        return out
+        return flatten(self)
+
+
+def flatten(obj: Any) -> dict[str, Any]:
+    """A config dataclass as {flat field name: value}, each part's fields in its place."""
+    out: dict[str, Any] = {}
+    for f in fields(obj):
+        v = getattr(obj, f.name)
+        out.update(flatten(v) if dataclasses.is_dataclass(v) else {f.name: v})
+    return out
 
 
 def is_eval_point(iteration: int, test_every: int, iterations: int) -> bool:
@@ -387,25 +443,36 @@ def is_eval_point(iteration: int, test_every: int, iterations: int) -> bool:
     return iteration == 0 or iteration % test_every == 0 or iteration == iterations
 
 
-_SECTIONS = {"game": GameConfig, "data": DataConfig, "agent": AgentConfig, "optim": OptimConfig}
-_TOP = [f.name for f in fields(TrialConfig) if f.name not in _SECTIONS]
+_hints = functools.cache(typing.get_type_hints)  # the annotations, strings here, as types
+
+
+@functools.cache
+def _declared(cls: type) -> dict[str, tuple[Any, dataclasses.Field]]:
+    """The flat fields of config dataclass ``cls``: name -> (type, field), each part's fields
+    in its place."""
+    out = {}
+    for f in fields(cls):
+        typ = _hints(cls)[f.name]
+        out.update(_declared(typ) if dataclasses.is_dataclass(typ) else {f.name: (typ, f)})
+    return out
+
+
+def flat_names(cls: type) -> tuple[str, ...]:
+    """The flat field names of config dataclass ``cls``, in ``flatten``'s order."""
+    return tuple(_declared(cls))
 
 
 def field_names() -> list[str]:
     """Every flat field name a preset override may set."""
-    names = list(_TOP)
-    for cls in _SECTIONS.values():
-        names += [f.name for f in fields(cls)]
-    return names
+    return list(flat_names(TrialConfig))
 
 
 def field_type(name: str) -> type:
-    """The type (int, float, str or bool) of flat field ``name``."""
-    for cls in [TrialConfig, *_SECTIONS.values()]:
-        for f in fields(cls):
-            if f.name == name:
-                return {"int": int, "float": float, "str": str, "bool": bool}[str(f.type)]
-    raise KeyError(name)
+    """The type (int, float, str or bool) of flat field ``name``; a choice's is str."""
+    typ = _declared(TrialConfig)[name][0]
+    if typing.get_origin(typ) is Literal:
+        return type(typing.get_args(typ)[0])
+    return typ
 
 
 def coerce(name: str, value: Any) -> Any:
@@ -491,13 +558,22 @@ def make_config(preset: str = "quick", **overrides: Any) -> TrialConfig:
     if unknown:
         raise ConfigError(unknown_fields(unknown))
     flat = {k: coerce(k, v) for k, v in flat.items()}
-    parts = {}
-    for sec, cls in _SECTIONS.items():
-        names = {f.name for f in fields(cls)}
-        parts[sec] = cls(**{k: v for k, v in flat.items() if k in names})
-    cfg = TrialConfig(**parts, **{k: v for k, v in flat.items() if k in _TOP})
+    cfg = _build(TrialConfig, flat)
     validate(cfg)
     return cfg
+
+
+def _build(cls: type, flat: dict[str, Any]) -> Any:
+    """Config dataclass ``cls`` from the flat fields in ``flat`` (the others at their
+    defaults), its parts built the same way."""
+    kw = {}
+    for f in fields(cls):
+        typ = _hints(cls)[f.name]
+        if dataclasses.is_dataclass(typ):
+            kw[f.name] = _build(typ, flat)
+        elif f.name in flat:
+            kw[f.name] = flat[f.name]
+    return cls(**kw)
 
 
 RENAMED = {"fast": "backbone_bf16"}
@@ -511,11 +587,15 @@ def from_flat(flat: dict[str, Any]) -> TrialConfig:
 
 
 def domain(name: str) -> Domain:
-    """The domain declared beside flat field ``name``."""
-    for cls in [TrialConfig, *_SECTIONS.values()]:
-        for f in fields(cls):
-            if f.name == name and "domain" in f.metadata:
-                return f.metadata["domain"]
+    """The domain declared with flat field ``name``: a number's range or the setting's live
+    choices beside it, else by its type: a ``Literal``'s values, any string, true / false."""
+    typ, f = _declared(TrialConfig)[name]
+    if "domain" in f.metadata:
+        return f.metadata["domain"]
+    if typing.get_origin(typ) is Literal:
+        return OneOf(typing.get_args(typ))
+    if typ in (str, bool):
+        return Kind(typ)
     raise KeyError(name)
 
 
@@ -538,3 +618,8 @@ def validate(cfg: TrialConfig) -> None:
     unknown = [n for n in searched(flat) if n not in flat or n == "searched"]
     if unknown:
         raise ConfigError(f"searched: {unknown_fields(unknown)}")
+
+
+SENDER_SPEC_FIELDS = flat_names(SenderSpec)
+"""The flat fields that decide a pretrained sender (SenderSpec's): a search pretrains one
+sender per combination of theirs it draws (sketchsweep.grid)."""

@@ -13,12 +13,13 @@ fixed test games ``testgames.py``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import get_args
 
 import cv2
 import numpy as np
 
 from trainables.columns import SPLITS  # re-exported: data.SPLITS
-from trainables.config import SKETCH_METHODS, DataConfig
+from trainables.config import DataConfig, SketchMethod
 from trainables.errors import DataError  # re-exported
 from trainables.layouts import plan_of
 from trainables.mirror import is_uri
@@ -119,8 +120,9 @@ def describe(ds: Dataset) -> dict:
 
 
 def _sketch_method(wanted: str, plan: Plan) -> str:
-    if wanted not in SKETCH_METHODS:
-        raise DataError(f"sketch {wanted!r} is unknown: use one of {', '.join(SKETCH_METHODS)}")
+    if wanted not in get_args(SketchMethod):
+        known = ", ".join(get_args(SketchMethod))
+        raise DataError(f"sketch {wanted!r} is unknown: use one of {known}")
     if wanted == "auto":
         return "dataset" if plan.ships_sketches else "xdog"
     if wanted == "dataset" and not plan.ships_sketches:

@@ -125,8 +125,8 @@ def evaluate(
         "dataset": trial.cfg.data.dataset,
         **ident,
         "iteration": i,
-        "canvas_size": trial.cfg.agent.canvas_size,
-        "backbone": trial.cfg.agent.backbone,
+        "canvas_size": trial.cfg.renderer.canvas_size,
+        "backbone": trial.cfg.receiver.backbone,
     }
     if arrays:  # the seen games' canvases (an evaluation on other classes has none)
         sink.canvases(i, {**arrays, "meta": np.asarray(json.dumps(meta))})

@@ -26,7 +26,7 @@ def newcomer(pair: Pair, pretrained: dict | bytes, updates: list[int], dataset=N
 
     cfg = pair.cfg
     if dataset is None:
-        dataset = load_dataset(cfg.data, size=cfg.agent.canvas_size)
+        dataset = load_dataset(cfg.data, size=cfg.renderer.canvas_size)
     keys = {"trial": pair.name, "setting": cfg.game.setting, "seed": cfg.seed,
             "gamma": cfg.game.gamma, "iteration": pair.iteration}  # fmt: skip
     rows = []

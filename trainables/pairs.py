@@ -21,7 +21,14 @@ import numpy as np
 import torch
 
 from trainables.columns import SPLITS
-from trainables.config import DataConfig, TrialConfig, from_flat
+from trainables.config import (
+    DataConfig,
+    RendererConfig,
+    SenderConfig,
+    TrialConfig,
+    flat_names,
+    from_flat,
+)
 from trainables.data import Dataset, Split, load_dataset, test_games
 from trainables.errors import DataError
 from trainables.splits import norm
@@ -77,7 +84,7 @@ def evaluation_data(
     ``trained``: the pair's training classes (default: read from its own dataset's plan). A
     dataset with the same training classes (by name, loosely: ``splits.norm``) plays all three
     splits; any other plays ``unseen_only``."""
-    size = cfg.agent.canvas_size
+    size = cfg.renderer.canvas_size
     if data is None:
         ds = load_dataset(cfg.data, size=size)
         return Evaluation(ds, SPLITS, f"{ds.name}, the trial's own dataset: all three splits")
@@ -149,8 +156,7 @@ def fixed_games(ev: Evaluation, num_choices: int) -> dict[str, dict[str, np.ndar
 
 # ----------------------------------------------------------------------------- cross-play
 
-SENDER_FIELDS = ("strokes_per_step", "sender_width", "sender_norm", "canvas_size",
-                 "line_width", "curve_samples")  # fmt: skip
+SENDER_FIELDS = ("strokes_per_step", *flat_names(SenderConfig), *flat_names(RendererConfig))
 """What a receiver's trial must share with a sender's for the two to play: the sender's shape
 and the renderer it learned to draw with, and (DataConfig's fields) the dataset."""
 
@@ -159,7 +165,7 @@ def mismatch(sender: TrialConfig, receiver: TrialConfig) -> str | None:
     """The first field that keeps ``sender``'s sender from playing with ``receiver``'s
     receiver ('canvas_size 32 vs 64'), or None."""
     a, b = sender.to_flat(), receiver.to_flat()
-    for name in (*SENDER_FIELDS, *(f.name for f in dataclasses.fields(DataConfig))):
+    for name in (*SENDER_FIELDS, *flat_names(DataConfig)):
         if a[name] != b[name]:
             return f"{name} {a[name]} vs {b[name]}"
     return None
@@ -167,8 +173,9 @@ def mismatch(sender: TrialConfig, receiver: TrialConfig) -> str | None:
 
 def _family(cfg: TrialConfig) -> str:
     """Trials that can share one restored Trial (dataset, f_R, the agents' shapes)."""
-    return json.dumps([dataclasses.asdict(cfg.data), dataclasses.asdict(cfg.agent),
-                       cfg.game.strokes_per_step, cfg.device, cfg.backbone_bf16])  # fmt: skip
+    parts = (cfg.data, cfg.receiver, cfg.sender, cfg.renderer)
+    return json.dumps([*map(dataclasses.asdict, parts), cfg.game.strokes_per_step, cfg.device,
+                       cfg.backbone_bf16])  # fmt: skip
 
 
 def _side(prefix: str, pair: Pair) -> dict:

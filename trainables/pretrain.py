@@ -5,13 +5,15 @@ line drawing after step t is a soft Dice at full resolution and blurred (the blu
 stroke a gradient towards lines it does not yet touch); the loss, back-propagated through the
 differentiable renderer, is the mean of d_1..d_T (``pretrain_weights=mean``) or Learning to
 Paint's discounted return of the per-step improvements d_(t-1) - d_t (``discounted``).
-Pretrained senders are cached by content: dataset, canvas and sender config; a file lock
-keeps two writers apart (its holder's pid beside it, for the one who waits to name).
+Pretraining is handed a ``config.SenderSpec``, everything it reads, and pretrained senders are
+cached by content: the dataset and every field of that spec; a file lock keeps two writers
+apart (its holder's pid beside it, for the one who waits to name).
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import hashlib
 import io
@@ -26,26 +28,10 @@ import torch
 import torch.nn.functional as F
 
 from trainables.agents import make_renderer, make_sender
-from trainables.config import AgentConfig, TrialConfig
+from trainables.config import SenderSpec, TrialConfig
 from trainables.files import cache_dir, lock_news_s, write_atomic
 from trainables.sender import coord_planes, sender_planes
 
-KEY_FIELDS = (
-    "canvas_size",
-    "strokes_per_step",
-    "max_steps",
-    "sender_width",
-    "sender_norm",
-    "line_width",
-    "curve_samples",
-    "pretrain_iterations",
-    "pretrain_batch",
-    "pretrain_weights",
-    "sketch",
-)
-LATER_KEY_FIELDS = ("pretrain_lr", "pretrain_seed", "pretrain_threads")
-"""Fields that decide the sender too, keyed only where they differ from their defaults: a
-sender cached before they were fields keeps its key."""
 SENDER_CODE = 3
 """The version of the sender's computation, in its key: a cache written by code that
 computes the sender differently is never reused (2: the sender runs NCHW, not channels_last,
@@ -53,17 +39,14 @@ so its gradients no longer depend on the thread count, tests/trainables/test_thr
 3: the renderer takes at least render.min_samples points a stroke, so strokes have no gaps)."""
 
 
-def sender_key(cfg: TrialConfig, ds) -> str:
-    """Content key of a pretrained sender: the dataset's files and split, its sketches, the
-    canvas and the sender's config (T is max_steps, so one-step shares complete's sender)."""
-    flat = cfg.to_flat()
-    defaults = AgentConfig()
+def sender_key(spec: SenderSpec, ds) -> str:
+    """Content key of a pretrained sender: every field of ``spec``, the dataset's files and
+    split (its fingerprint), its sketches and SENDER_CODE."""
     content = {
         "dataset": ds.fingerprint,
         "sketch_source": ds.sketch_source,
         "sender_code": SENDER_CODE,
-        **{k: flat[k] for k in KEY_FIELDS},
-        **{k: flat[k] for k in LATER_KEY_FIELDS if flat[k] != getattr(defaults, k)},
+        "spec": dataclasses.asdict(spec),
     }
     blob = json.dumps(content, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
@@ -171,25 +154,24 @@ def _sketch_tensor(split, device) -> torch.Tensor:
     return torch.from_numpy(split.sketches).float().div(255)[:, None].to(device)
 
 
-def pretrain(cfg: TrialConfig, dataset=None, progress: bool = False, device: str = "cpu"):
-    """Train a sender on the seen training images' line drawings; returns (sender, report)."""
-    from trainables.data import load_dataset
-
-    ds = dataset if dataset is not None else load_dataset(cfg.data, size=cfg.agent.canvas_size)
-    torch.manual_seed(cfg.agent.pretrain_seed)
-    gen = torch.Generator().manual_seed(cfg.agent.pretrain_seed)
-    sender, renderer = make_sender(cfg).to(device), make_renderer(cfg)
+def pretrain(spec: SenderSpec, ds, progress: bool = False, device: str = "cpu"):
+    """Train a sender on the seen training images' line drawings of ``ds`` (the dataset at
+    ``spec``'s canvas size); returns (sender, report)."""
+    p = spec.pretrain
+    torch.manual_seed(p.pretrain_seed)
+    gen = torch.Generator().manual_seed(p.pretrain_seed)
+    sender, renderer = make_sender(spec).to(device), make_renderer(spec.renderer)
     train = _sketch_tensor(ds.seen, device)
     held = _sketch_tensor(ds.unseen_instance, device)
-    steps = cfg.game.max_steps
+    steps = spec.max_steps
     report = {"untrained": reconstruction(sender, renderer, held, steps)}
-    lr = cfg.agent.pretrain_lr
+    lr = p.pretrain_lr
     opt = torch.optim.Adam(sender.parameters(), lr=lr)
-    n_it = cfg.agent.pretrain_iterations
-    weights = step_weights(steps, cfg.agent.pretrain_weights)
+    n_it = p.pretrain_iterations
+    weights = step_weights(steps, p.pretrain_weights)
     bar = _bar(n_it, progress)
     for i in range(n_it):
-        idx = torch.randint(0, len(train), (cfg.agent.pretrain_batch,), generator=gen)
+        idx = torch.randint(0, len(train), (p.pretrain_batch,), generator=gen)
         x = train[idx]
         flip = torch.rand(len(idx), generator=gen) < 0.5
         x = torch.where(flip[:, None, None, None], x.flip(-1), x)
@@ -270,8 +252,10 @@ def pretrained_sender(cfg: TrialConfig, progress: bool = False, dataset=None, lo
     ``lock_news_s()``."""
     from trainables.data import load_dataset
 
-    ds = dataset if dataset is not None else load_dataset(cfg.data, size=cfg.agent.canvas_size)
-    key = sender_key(cfg, ds)
+    spec = cfg.sender_spec
+    size = spec.renderer.canvas_size
+    ds = dataset if dataset is not None else load_dataset(cfg.data, size=size)
+    key = sender_key(spec, ds)
     folder = cache_dir() / "senders"
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{key}.pt"
@@ -288,9 +272,9 @@ def pretrained_sender(cfg: TrialConfig, progress: bool = False, dataset=None, lo
             except Exception:  # a damaged cache file: train again
                 path.unlink(missing_ok=True)
         before = torch.get_num_threads()
-        torch.set_num_threads(cfg.agent.pretrain_threads)
+        torch.set_num_threads(spec.pretrain.pretrain_threads)
         try:
-            sender, report = pretrain(cfg, dataset=ds, progress=progress)
+            sender, report = pretrain(spec, ds, progress=progress)
         finally:
             torch.set_num_threads(before)
         buf = io.BytesIO()

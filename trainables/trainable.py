@@ -70,15 +70,14 @@ class Trial:
     ):
         """``sender_init``: the pretrained sender's bytes or state dict (None: pretrain or load
         the cached one); ``dataset``: a loaded dataset (None: load cfg.data); ``backbone``: an
-        f_R module to use instead of loading cfg.agent.backbone (the bench's random weights)."""
+        f_R module to use instead of loading cfg.receiver.backbone (the bench's random weights)."""
         from trainables.data import load_dataset
 
         self.cfg = cfg
         self.device = resolve_device(cfg.device)
         torch.manual_seed(cfg.seed)
-        self.ds = (
-            dataset if dataset is not None else load_dataset(cfg.data, size=cfg.agent.canvas_size)
-        )
+        size = cfg.renderer.canvas_size
+        self.ds = dataset if dataset is not None else load_dataset(cfg.data, size=size)
         self.agents = build_agents(cfg, self.device, backbone)
         if sender_init is None:
             from trainables.pretrain import pretrained_sender
@@ -184,7 +183,7 @@ class Trial:
             cfg.steps,
             early_decision=rules.early_decision,
             must_choose_last=cfg.game.must_choose_last,
-            noise=cfg.agent.sender_noise,
+            noise=cfg.game.sender_noise,
             sample=True,
             with_values=rules.learns_value,
             grad_sender=rules.sender_trained,

@@ -78,6 +78,7 @@ def run_trial(cfg, sink, state=None, sender_init=None, dataset=None):
         fail_dir = None
     marker = os.path.join(fail_dir, f"{cfg.game.setting}_{cfg.seed}") if fail_dir else None
     buf, last = [], {}
+    val_acc = 0.4 + cfg.receiver.wait_bias / 10
     try:
         while it < cfg.optim.iterations:
             time.sleep(float(os.environ.get("FAKE_SLEEP", 0.05)))
@@ -87,7 +88,7 @@ def run_trial(cfg, sink, state=None, sender_init=None, dataset=None):
                 "iteration": it,
                 "train_acc": 0.5,
                 "iter_time_s": 0.05,
-                "val_acc": 0.4 + cfg.agent.wait_bias / 10 if it % cfg.val_every == 0 else math.nan,
+                "val_acc": val_acc if it % cfg.val_every == 0 else math.nan,
             }
             buf.append(row)
             if marker and it == fail_at and not os.path.exists(marker):

@@ -10,7 +10,7 @@ import yaml
 from sketchsweep_fakes import TINY
 
 from sketchsweep.cli import main
-from sketchsweep.grid import ALLOWED, diff, load, parse
+from sketchsweep.grid import ALLOWED, diff, load, parse, sender_name
 from trainables.config import SETTINGS, make_config
 
 
@@ -216,6 +216,21 @@ def test_a_search_becomes_its_block_and_is_part_of_the_grid():
     assert len(grid.trials()) == 2  # the crosses: setting x seed x gamma
     without = parse({"name": "n", "settings": ["complete"], "seeds": [0, 1]})
     assert diff(without.normalised(), grid.normalised())[0].startswith("search: (unset) -> ")
+
+
+def test_a_search_pretrains_one_sender_per_drawn_sender_field():
+    """The sender fields of a space (those of config.SenderSpec) give the senders pretrained
+    before the trials; a trial gets the one of its drawn sender fields' values."""
+    grid = parse({"name": "n", "settings": ["complete"], "seeds": [0], "search": {
+        "space": {"lr": {"loguniform": [1e-4, 1e-3]}, "sender_width": {"choice": [8, 16]},
+                  "pretrain_seed": {"choice": [1, 2]}}, "num_samples": 2}})
+    senders = grid.sender_trials()
+    assert sorted((c.sender.sender_width, c.pretrain.pretrain_seed) for c in senders) == [
+        (8, 1), (8, 2), (16, 1), (16, 2)]
+    assert {c.searched for c in senders} == {"sender_width,pretrain_seed"}
+    drawn = make_config("quick", sender_width=16, pretrain_seed=2, lr=3e-4,
+                        searched="lr,sender_width,pretrain_seed")
+    assert sender_name(drawn) in {c.name for c in senders}
 
 
 @pytest.mark.parametrize("keys,message", BAD, ids=[m[:30] for _, m in BAD])

@@ -164,8 +164,8 @@ def test_waiting_for_another_process_pretraining_names_the_lock_and_its_pid(
     monkeypatch.setenv("SKETCHSWEEP_CACHE", str(tmp_path / "cache"))
     monkeypatch.setenv("SKETCHSWEEP_HEARTBEAT_S", "0.5")
     cfg = make_config("quick", **TINY, dataset=str(toy_dataset))
-    ds = load_dataset(cfg.data, size=cfg.agent.canvas_size)
-    sender = tmp_path / "cache" / "senders" / f"{pt.sender_key(cfg, ds)}.pt"
+    ds = load_dataset(cfg.data, size=cfg.renderer.canvas_size)
+    sender = tmp_path / "cache" / "senders" / f"{pt.sender_key(cfg.sender_spec, ds)}.pt"
     sender.parent.mkdir(parents=True)
     holder = subprocess.Popen(
         [

@@ -13,7 +13,7 @@ def test_ceiling_gives_every_k_and_budget_as_fractions_of_the_test_games(toy_dat
     cfg = make_config("quick", **toy_overrides(toy_dataset, max_steps=3, batch_size=8))
     out = ceiling(cfg, [2, 6])
     assert out["k"] == [1, 2, 3] and out["updates"] == [2, 6]
-    ds = load_dataset(cfg.data, size=cfg.agent.canvas_size)
+    ds = load_dataset(cfg.data, size=cfg.renderer.canvas_size)
     for split in ("seen", "unseen_instance"):
         n = len(test_games(ds, split)["target"])
         rows = out["acc"][split]

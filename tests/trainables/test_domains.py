@@ -9,7 +9,7 @@ import subprocess
 import sys
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import pytest
 import yaml
@@ -136,12 +136,17 @@ def test_a_row_added_to_the_setting_table_is_a_setting(monkeypatch):
     assert make_config("quick", setting="new-setting").game.setting == "new-setting"
 
 
-def test_the_choices_are_the_codes_own():
-    from trainables import backbones, data
+def test_a_choice_is_its_literal_type():
+    """A choice field's values are its annotation's, and the code that builds each reads them
+    from there: a backbone, an input mode, a sketch method."""
+    from trainables import backbones
 
-    assert tuple(backbones.BACKBONES) == config.BACKBONE_NAMES
-    assert backbones.INPUTS == config.BACKBONE_INPUTS
-    assert data.SKETCH_METHODS == config.SKETCH_METHODS
+    assert config.domain("backbone").options == get_args(config.BackboneName)
+    assert tuple(backbones.BACKBONES) == get_args(config.BackboneName)
+    assert backbones.INPUTS == get_args(config.BackboneInput)
+    assert config.domain("sketch").options == get_args(config.SketchMethod)
+    assert config.field_type("device") is str
+    assert config.coerce("sender_norm", "group") == "group"
 
 
 # ------------------------------------------------------------------ the command line

@@ -159,7 +159,7 @@ def test_wait_bias_shifts_only_the_wait_logit(trials):
     want = a[:, 3].exp() * math.exp(-4) / (a[:, :3].exp().sum(1) + a[:, 3].exp() * math.exp(-4))
     assert torch.allclose(torch.softmax(b, -1)[:, 3], want, atol=1e-6)
     assert bool((want < torch.softmax(a, -1)[:, 3]).all())
-    assert make_config("quick", wait_bias=-4).agent.wait_bias == -4.0
+    assert make_config("quick", wait_bias=-4).receiver.wait_bias == -4.0
 
 
 @pytest.mark.parametrize("setting", ["sender-fixed", "retrieve"])

@@ -1,8 +1,23 @@
+import dataclasses
+import hashlib
+import json
+from types import SimpleNamespace
+
 import pytest
 from toydata import toy_overrides
 
-from trainables.config import ConfigError, make_config
-from trainables.pretrain import pretrain, step_weights
+from trainables.config import (
+    SENDER_SPEC_FIELDS,
+    ConfigError,
+    PretrainConfig,
+    flatten,
+    make_config,
+)
+from trainables.data import load_dataset
+from trainables.pretrain import SENDER_CODE, pretrain, sender_key, step_weights
+
+DS = SimpleNamespace(fingerprint="0123456789abcdef", sketch_source="xdog")
+"""What sender_key reads of a dataset: its identity."""
 
 
 def test_step_weights_by_hand():
@@ -22,7 +37,8 @@ def test_unknown_weighting_is_refused():
 def test_pretraining_improves_reconstruction(toy_dataset, weights, norm):
     cfg = make_config("quick", **toy_overrides(toy_dataset, pretrain_iterations=60,
                                                pretrain_weights=weights, sender_norm=norm))
-    _, report = pretrain(cfg)
+    ds = load_dataset(cfg.data, size=cfg.renderer.canvas_size)
+    _, report = pretrain(cfg.sender_spec, ds)
     before, after = report["untrained"], report["pretrained"]
     if norm == "group":
         # (at 32 px a 2 px tolerance makes F1 easy for random strokes: the pixel error tells)
@@ -39,26 +55,69 @@ def test_pretraining_improves_reconstruction(toy_dataset, weights, norm):
     assert steps[-1] == pytest.approx(after["recall"], abs=1e-4)
 
 
-def test_sender_key_takes_the_later_fields_only_off_their_defaults(toy_dataset):
-    """The key's content is the dataset, the sender code's version and the sender's fields,
-    the later fields only off their defaults; changing any of them gives another sender."""
-    import hashlib
-    import json
+def test_the_sender_key_is_the_hash_of_the_spec_and_the_dataset():
+    cfg = make_config("quick")
+    content = {"dataset": DS.fingerprint, "sketch_source": DS.sketch_source,
+               "sender_code": SENDER_CODE, "spec": dataclasses.asdict(cfg.sender_spec)}
+    blob = json.dumps(content, sort_keys=True).encode()
+    assert sender_key(cfg.sender_spec, DS) == hashlib.sha256(blob).hexdigest()[:16]
+    assert sender_key(cfg.sender_spec, SimpleNamespace(fingerprint="f", sketch_source="xdog")) \
+        != sender_key(cfg.sender_spec, DS)
 
-    from trainables.data import load_dataset
-    from trainables.pretrain import KEY_FIELDS, SENDER_CODE, sender_key
 
-    cfg = make_config("quick", **toy_overrides(toy_dataset))
-    ds = load_dataset(cfg.data, size=cfg.agent.canvas_size)
+def test_the_spec_holds_the_trials_values_under_their_flat_names():
+    """SenderSpec's own fields (strokes_per_step, max_steps, sketch) are copied from the
+    trial's parts: each must be the field of that name, so a search knows it decides the
+    sender (SENDER_SPEC_FIELDS)."""
+    cfg = make_config("quick", strokes_per_step=3, max_steps=4, sketch="canny", line_width=2.0)
     flat = cfg.to_flat()
-    before = {"dataset": ds.fingerprint, "sketch_source": ds.sketch_source,
-              "sender_code": SENDER_CODE, **{k: flat[k] for k in KEY_FIELDS}}
-    old = hashlib.sha256(json.dumps(before, sort_keys=True).encode()).hexdigest()[:16]
-    assert sender_key(cfg, ds) == old
-    keys = {sender_key(make_config("quick", **toy_overrides(toy_dataset, **over)), ds)
-            for over in ({}, {"pretrain_lr": 3e-4}, {"pretrain_seed": 7},
-                         {"pretrain_threads": 2})}
-    assert len(keys) == 4
+    assert flatten(cfg.sender_spec) == {k: flat[k] for k in SENDER_SPEC_FIELDS}
+
+
+def _other(value):
+    """A different value of the same type (for a choice field, any other string)."""
+    if isinstance(value, bool):
+        return not value
+    return value + 1 if isinstance(value, (int, float)) else value + "-other"
+
+
+@pytest.mark.parametrize("name", SENDER_SPEC_FIELDS)
+def test_every_field_of_the_spec_changes_the_key(name):
+    spec = make_config("quick").sender_spec
+    parts = {f.name: getattr(spec, f.name) for f in dataclasses.fields(spec)}
+    for part, value in parts.items():
+        if dataclasses.is_dataclass(value) and name in flatten(value):
+            parts[part] = dataclasses.replace(value, **{name: _other(getattr(value, name))})
+        elif part == name:
+            parts[part] = _other(value)
+    assert sender_key(type(spec)(**parts), DS) != sender_key(spec, DS)
+
+
+def test_a_field_added_to_the_pretraining_part_changes_the_key():
+    """The key hashes the spec's dataclasses, not a list of names: a new field of a part is in
+    the key without anyone listing it, its value too."""
+    spec = make_config("quick").sender_spec
+    Wider = dataclasses.make_dataclass(
+        "Wider", [("pretrain_momentum", float, dataclasses.field(default=0.9))],
+        bases=(PretrainConfig,), frozen=True,
+    )  # fmt: skip
+    wider = dataclasses.replace(spec, pretrain=Wider(**dataclasses.asdict(spec.pretrain)))
+    other = dataclasses.replace(wider, pretrain=dataclasses.replace(wider.pretrain,
+                                                                    pretrain_momentum=0.5))
+    keys = {sender_key(s, DS) for s in (spec, wider, other)}
+    assert len(keys) == 3
+
+
+@pytest.mark.parametrize("over", [{"lr": 3e-4}, {"wait_bias": -1.0}, {"sender_noise": 0.05},
+                                  {"seed": 3}, {"backbone": "vgg16"}, {"setting": "one-step"},
+                                  {"sender_lr": 1e-3}, {"train_classes": 20}])
+def test_a_field_pretraining_does_not_read_leaves_the_key_alone(over):
+    """Outside the spec nothing keys the sender (the dataset's split keys it through the
+    dataset's fingerprint); one-step draws one step with complete's sender of T steps."""
+    base = make_config("quick")
+    assert make_config("quick", **over).sender_spec == base.sender_spec
+    assert sender_key(make_config("quick", **over).sender_spec, DS) == sender_key(
+        base.sender_spec, DS)
 
 
 def test_pretraining_runs_on_pretrain_threads_whatever_the_caller_set(
@@ -69,19 +128,18 @@ def test_pretraining_runs_on_pretrain_threads_whatever_the_caller_set(
     import torch
 
     import trainables.pretrain as pt
-    from trainables.data import load_dataset
 
     monkeypatch.setenv("SKETCHSWEEP_CACHE", str(tmp_path))
     seen = []
     real = pt.pretrain
 
-    def spy(cfg, **kw):
+    def spy(spec, ds, **kw):
         seen.append(torch.get_num_threads())
-        return real(cfg, **kw)
+        return real(spec, ds, **kw)
 
     monkeypatch.setattr(pt, "pretrain", spy)
     cfg = make_config("quick", **toy_overrides(toy_dataset, pretrain_iterations=2))
-    ds = load_dataset(cfg.data, size=cfg.agent.canvas_size)
+    ds = load_dataset(cfg.data, size=cfg.renderer.canvas_size)
     before = torch.get_num_threads()
     try:
         torch.set_num_threads(2)

@@ -44,7 +44,7 @@ def test_recorded_games_replay_the_test(trial):
     games = {s: test_games(trial.ds, s) for s in SPLITS}
     rows = record_games(trial, games, {"trial": "t", "iteration": 0})
     _, seen = trial.test(games)
-    side, m = trial.cfg.agent.canvas_size, trial.cfg.game.num_choices
+    side, m = trial.cfg.renderer.canvas_size, trial.cfg.game.num_choices
     for split in SPLITS:
         got = [r for r in rows if r["split"] == split]
         labels = trial.ds.split(split).labels

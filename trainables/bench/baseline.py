@@ -93,7 +93,7 @@ def _straightforward_rollout(trial, batch, ctx_img):
     def draw(canvas, t):
         with torch.set_grad_enabled(grad):
             mu = a.sender(sender_planes(canvas, batch.sketch, t, steps, coords))
-            strokes = explore(mu, cfg.agent.sender_noise, gen)
+            strokes = explore(mu, cfg.game.sender_noise, gen)
             return composite(canvas, strokes, r.size, r.sigma, r.samples, allpairs_stroke_maps)
 
     def value_inputs(prev, nxt):

@@ -40,7 +40,7 @@ def sender_bytes(cfg) -> bytes:
 
     torch.manual_seed(cfg.seed)
     buf = io.BytesIO()
-    torch.save(make_sender(cfg).state_dict(), buf)
+    torch.save(make_sender(cfg.sender_spec).state_dict(), buf)
     return buf.getvalue()
 
 
@@ -48,16 +48,15 @@ def _load_backbone(cfg, notes: list[str]):
     """The configured backbone, or the same architecture with random weights (said in notes)."""
     from trainables.backbones import BackboneError, load_backbone, random_backbone
 
+    r = cfg.receiver
     try:
-        a = cfg.agent
-        return load_backbone(a.backbone, a.backbone_weights, a.feature_dropout, a.backbone_input)
+        return load_backbone(r.backbone, r.backbone_weights, r.feature_dropout, r.backbone_input)
     except BackboneError as e:
         notes.append(
-            f"random backbone weights: {cfg.agent.backbone} weights not found "
+            f"random backbone weights: {r.backbone} weights not found "
             f"({' '.join(str(e).split())[:120]}...); timings only, losses are still compared"
         )
-        a = cfg.agent
-        return random_backbone(a.backbone, a.feature_dropout, a.backbone_input)
+        return random_backbone(r.backbone, r.feature_dropout, r.backbone_input)
 
 
 def _make_trial(cfg, backbone, dataset=None):
@@ -65,7 +64,7 @@ def _make_trial(cfg, backbone, dataset=None):
     from trainables.data import load_dataset
     from trainables.trainable import Trial
 
-    ds = dataset or load_dataset(cfg.data, size=cfg.agent.canvas_size)
+    ds = dataset or load_dataset(cfg.data, size=cfg.renderer.canvas_size)
     return Trial(cfg, sender_init=sender_bytes(cfg), dataset=ds, backbone=copy.deepcopy(backbone))
 
 
@@ -199,9 +198,9 @@ def scaling(cfg, backbone, trial, batches, canvases, repeats: int) -> list[dict[
 
     rows, cuda = [], trial.device.type == "cuda"
     for c in canvases:
-        base = replace(cfg, agent=replace(cfg.agent, canvas_size=c))
+        base = replace(cfg, renderer=replace(cfg.renderer, canvas_size=c))
         validate(base)
-        t = trial if c == cfg.agent.canvas_size else _make_trial(base, backbone)
+        t = trial if c == cfg.renderer.canvas_size else _make_trial(base, backbone)
         reps = repeats if cuda else (1 if c >= 128 else max(1, repeats // 2))
         for i, b in enumerate(batches):
             t.cfg = replace(base, optim=replace(base.optim, batch_size=b))
@@ -248,7 +247,7 @@ def bench(cfg, preset: str, repeats: int, batches, canvases, log=None,
     res["peak_flops"], res["peak_flops_how"] = peak_matmul_flops(dev)
     backbone = _load_backbone(cfg, notes)
     res["backbone"] = backbone.name
-    ds = load_dataset(cfg.data, size=cfg.agent.canvas_size)
+    ds = load_dataset(cfg.data, size=cfg.renderer.canvas_size)
     trial = _make_trial(cfg, backbone, ds)
     cuda = dev.type == "cuda"
     log(f"ours: {1 + cuda} warm-up + {repeats} train_steps")

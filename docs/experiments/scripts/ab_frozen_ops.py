@@ -18,7 +18,7 @@ ITERS = 8  # timed train steps per repeat and mode
 
 configs = {m: make_config("quick", setting="complete", frozen_ops=m == "frozen")
            for m in ("frozen", "plain")}
-ds = load_dataset(configs["frozen"].data, size=configs["frozen"].agent.canvas_size)
+ds = load_dataset(configs["frozen"].data, size=configs["frozen"].renderer.canvas_size)
 times = {"frozen": [], "plain": []}
 for rep in range(int(sys.argv[1]) if len(sys.argv) > 1 else 3):
     for mode in ("plain", "frozen"):

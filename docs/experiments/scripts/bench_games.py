@@ -60,7 +60,7 @@ def main() -> None:
     points = len({0, *range(cfg.test_every, o.iterations + 1, cfg.test_every), o.iterations})
     out = {
         "preset": args.preset,
-        "canvas": cfg.agent.canvas_size,
+        "canvas": cfg.renderer.canvas_size,
         "games_recorded": len(rows),
         "steps_recorded": sum(r["choice_step"] for r in rows),
         "test_s": statistics.median(times["test"]),
