@@ -72,7 +72,7 @@ def _run_one(cfg: Any, out: str, hb: Heartbeat) -> int:
     check_stored_config(out, cfg)  # before pretraining: a wrong --out costs nothing
     torch.set_num_threads(cfg.threads)
     hb.doing(f"loading the dataset and the pretrained sender of {name}", tell=False)
-    ds = load_dataset(cfg.data, size=cfg.agent.canvas_size)  # once, for the sender and the trial
+    ds = load_dataset(cfg.data, size=cfg.renderer.canvas_size)  # once, for the sender and the trial
     sender = pretrained_sender(cfg, progress=True, dataset=ds, log=say)
     sinks = [ParquetSink(out, name), PrintingSink(name, cfg.optim.iterations, hb)]
     hb.doing(f"setting up {name}: its agents and test games", tell=False)

@@ -30,7 +30,7 @@ class Receiver(nn.Module):
         """keys [B, M, E], canvas features [B, D] -> logits [B, M + 1] (last = wait)."""
         k = torch.cat([keys, self.key(prev_feats)[:, None]], 1)  # [B, M+1, E]
         q = self.query(cur_feats)  # [B, E]
-        # [ref]: the raw dot product. ``scaled`` (ours, AgentConfig.scale_logits) multiplies it
+        # [ref]: the raw dot product. ``scaled`` (ours, ReceiverConfig.scale_logits) multiplies it
         # by 1/sqrt(E), a reparametrisation that keeps large f_R features from saturating the
         # initial softmax.
         logits = torch.einsum("bme,be->bm", k, q)
