@@ -54,7 +54,7 @@ def ceiling(
     {split: test games}}; T is
     ``steps`` (default max_steps; a newcomer to a one-step pair reads one step)."""
     from trainables.data import test_games
-    from trainables.trainable import Trial
+    from trainables.trial import Trial
 
     torch.manual_seed(cfg.seed)
     trial = Trial(cfg, sender_init=sender_init, dataset=dataset)

@@ -307,7 +307,7 @@ class PretrainConfig:
     """Torch CPU threads of the sender's pretraining, whoever starts it. The pretrained
     weights depend on the thread count (float sums in another order, then 300 Adam steps
     apart), so one fixed count makes ``trial``, ``launch`` and ``pretrain-sender`` agree
-    on one machine (GroupNorm, 1 stroke: held-out f1 0.741 with 1 thread, 0.714 with 2)."""
+    on one machine."""
 
 
 @dataclass(frozen=True)
@@ -494,14 +494,13 @@ def coerce(name: str, value: Any) -> Any:
 PRESETS: dict[str, dict[str, Any]] = {
     # SPEC section 3 numbers, 128 px, VGG16 as in the paper.
     "paper": {},
-    # Ours: the paper's contrast on 2 CPU cores on emoji40, a trial in one to two hours.
-    # Every row where it departs from `paper` is in docs/fidelity.md with the number behind
-    # it. Engineering: a 64 px canvas, a quarter-width sender, EfficientNet-Lite0, the
-    # schedules scaled to 1200 iterations (the reference's 48 lr decays spread over 720
-    # iterations after warm-up, decay_every 15). Science rows measured in docs/experiments/:
-    # one stroke per step at batch 64 (one-step waits and fails, complete escapes the race),
-    # the GroupNorm sender, ImageNet-normalised input and scaled logits (the receiver learns
-    # faster: `ceiling`), sender lr 1e-5, no dropout on Lite0's pooled features.
+    # Ours: the paper's contrast on emoji40 on 2 CPU cores, one trial a core (the main job's
+    # time: docs/results.md). Every row where it departs from `paper` is in docs/fidelity.md
+    # with the number behind it. Engineering: a 64 px canvas, a quarter-width sender,
+    # EfficientNet-Lite0, the schedules scaled to 1200 iterations (the reference's 48 lr
+    # decays spread over the 720 iterations after warm-up: decay_every 15). Science: one
+    # stroke per step at batch 64, the GroupNorm sender, ImageNet-normalised input, scaled
+    # logits, sender lr 1e-5, no dropout on Lite0's pooled features.
     "quick": {
         "feature_dropout": 0.0,
         "canvas_size": 64,

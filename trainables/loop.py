@@ -1,6 +1,6 @@
 """Run one trial to its last iteration: Algorithm 1's outer loop of SPEC section 3.
 
-``run_trial`` drives a ``Trial`` (trainable.py): it trains, validates, plays the fixed test
+``run_trial`` drives a ``Trial`` (trial.py): it trains, validates, plays the fixed test
 games, and hands metrics, evaluations, canvases, recorded games and checkpoints to its list of
 sinks (``trainables.results.sink``: storage, Tune's reports, loggers, ...); it resumes
 bit-for-bit from a checkpoint's bytes. Nothing here knows of files or Ray.
@@ -20,7 +20,7 @@ from trainables.config import TrialConfig
 from trainables.record import record_games
 from trainables.results.columns import METRIC_COLUMNS, SPLITS
 from trainables.results.sink import Sink, Sinks
-from trainables.trainable import Trial, resolve_device
+from trainables.trial import Trial, resolve_device
 
 
 def _ident(cfg: TrialConfig) -> dict[str, Any]:

@@ -32,7 +32,7 @@ from trainables.data import Dataset, Split, load_dataset, test_games
 from trainables.errors import DataError
 from trainables.results.columns import SPLITS
 from trainables.splits import norm
-from trainables.trainable import Trial
+from trainables.trial import Trial
 
 
 @dataclass

@@ -35,9 +35,11 @@ from trainables.sender import coord_planes, sender_planes
 
 SENDER_CODE = 3
 """The version of the sender's computation, in its key: a cache written by code that
-computes the sender differently is never reused (2: the sender runs NCHW, not channels_last,
-so its gradients no longer depend on the thread count, tests/trainables/test_threads.py;
-3: the renderer takes at least render.min_samples points a stroke, so strokes have no gaps)."""
+computes the sender differently is never reused. Raise it when a change to the sender, the
+renderer or pretraining changes the weights pretraining makes from the same spec (today's:
+the sender runs NCHW, so its gradients do not depend on the thread count,
+tests/trainables/test_threads.py; the renderer takes at least render.min_samples points a
+stroke, so strokes have no gaps)."""
 
 
 def sender_key(spec: SenderSpec, ds) -> str:

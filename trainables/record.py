@@ -21,7 +21,7 @@ import torch
 from trainables.data import SPLITS
 
 if TYPE_CHECKING:
-    from trainables.trainable import Trial
+    from trainables.trial import Trial
 
 
 def png(img: np.ndarray) -> bytes:

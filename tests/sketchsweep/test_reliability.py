@@ -210,7 +210,7 @@ def test_killed_worker_is_retried_and_a_diverged_trial_fails_alone(
     assert "complete_s0_g0.85 RETRYING from its last checkpoint" in out, out
     assert "summary: 1/2 trials finished" in out, out
     diverged = (
-        "trainables.trainable.TrainingDiverged: actor_loss is nan at iteration 5 "
+        "trainables.trial.TrainingDiverged: actor_loss is nan at iteration 5 "
         "(complete_s1_g0.85): lower lr or check the data"
     )
     assert f"complete_s1_g0.85 FAILED: {diverged}" in out, out

@@ -7,7 +7,7 @@ from toydata import toy_overrides
 from trainables.agents import Embed
 from trainables.backbones import random_backbone
 from trainables.config import make_config
-from trainables.trainable import Trial
+from trainables.trial import Trial
 
 
 def test_bf16_embed_matches_float32():

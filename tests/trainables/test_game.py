@@ -7,7 +7,7 @@ from toydata import toy_overrides
 from trainables.config import make_config
 from trainables.loop import run_trial
 from trainables.results.sink import Sink
-from trainables.trainable import Trial
+from trainables.trial import Trial
 
 
 class MemorySink(Sink):

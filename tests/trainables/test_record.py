@@ -11,7 +11,7 @@ from test_game import MemorySink, _cfg
 from trainables.data import SPLITS, test_games
 from trainables.loop import run_trial
 from trainables.record import chosen_games, record_games
-from trainables.trainable import Trial
+from trainables.trial import Trial
 
 
 def decode(data: bytes, flags=cv2.IMREAD_UNCHANGED) -> np.ndarray:

@@ -26,7 +26,7 @@ from trainables.reinforce import reinforce_cumulative, reinforce_final
 from trainables.render import Renderer
 from trainables.sender import Sender
 from trainables.surrogate import WaitRule, surrogate_losses
-from trainables.trainable import lr_schedule
+from trainables.trial import lr_schedule
 from trainables.value import ValueNet
 
 B, T, M, D, SIZE = 24, 4, 3, 8, 16

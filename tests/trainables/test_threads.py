@@ -15,7 +15,7 @@ from toydata import toy_overrides
 
 from trainables.config import make_config
 from trainables.sender import Sender
-from trainables.trainable import Trial
+from trainables.trial import Trial
 
 TOL = 1e-5
 

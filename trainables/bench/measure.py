@@ -62,7 +62,7 @@ def _load_backbone(cfg, notes: list[str]):
 def _make_trial(cfg, backbone, dataset=None):
     """A Trial with a fresh sender and a copy of ``backbone``."""
     from trainables.data import load_dataset
-    from trainables.trainable import Trial
+    from trainables.trial import Trial
 
     ds = dataset or load_dataset(cfg.data, size=cfg.renderer.canvas_size)
     return Trial(cfg, sender_init=sender_bytes(cfg), dataset=ds, backbone=copy.deepcopy(backbone))
@@ -121,7 +121,7 @@ def trained_timing(cfg, backbone, ds, repeats: int, state: bytes | None, notes: 
     """What a real trial pays: its pretrained sender, restored from ``state`` (a checkpoint)
     if given, else at iteration 0; iteration time, sender steps drawn and time per step."""
     from trainables.pretrain import pretrained_sender
-    from trainables.trainable import Trial
+    from trainables.trial import Trial
 
     trial = Trial(cfg, sender_init=pretrained_sender(cfg, dataset=ds), dataset=ds,
                   backbone=copy.deepcopy(backbone))
@@ -230,7 +230,7 @@ def bench(cfg, preset: str, repeats: int, batches, canvases, log=None,
 
     from trainables.agents import to_tensor_images
     from trainables.data import load_dataset
-    from trainables.trainable import resolve_device
+    from trainables.trial import resolve_device
 
     log = log or (lambda msg: print(f"bench: {msg}", file=sys.stderr, flush=True))
     dev, notes = resolve_device(cfg.device), []

@@ -8,10 +8,10 @@ import sys
 import time
 
 import torch
+from trainables.trainable import Trial
 
 from trainables.config import make_config
 from trainables.data import load_dataset
-from trainables.trainable import Trial
 
 torch.set_num_threads(1)
 ITERS = 8  # timed train steps per repeat and mode

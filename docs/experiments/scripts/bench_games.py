@@ -18,6 +18,7 @@ import time
 import numpy as np
 import pyarrow as pa
 import torch
+from trainables.trainable import Trial
 
 from sketchsweep.cliargs import parse_sets
 from trainables.bench.measure import sender_bytes
@@ -25,7 +26,6 @@ from trainables.config import make_config
 from trainables.data import SPLITS, test_games
 from trainables.record import record_games
 from trainables.results.storage import GAMES_SCHEMA, _parquet_bytes
-from trainables.trainable import Trial
 
 
 def main() -> None:

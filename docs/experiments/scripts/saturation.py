@@ -16,10 +16,10 @@ import json
 import sys
 
 import torch
+from trainables.trainable import Trial
 
 from trainables.config import make_config
 from trainables.results.storage import latest_checkpoint
-from trainables.trainable import Trial
 
 ROWS = ("sender_norm", "backbone_input", "scale_logits", "backbone")
 

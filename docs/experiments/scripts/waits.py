@@ -24,12 +24,12 @@ import glob
 import json
 
 import torch
+from trainables.trainable import Trial
 
 from trainables.config import from_flat
 from trainables.game import Play, rollout
 from trainables.results import columns
 from trainables.results.storage import join, latest_checkpoint, list_files, resolve
-from trainables.trainable import Trial
 
 
 def trial_of(folder: str) -> Trial:
