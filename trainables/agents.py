@@ -9,6 +9,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from trainables.backbones import load_backbone
 from trainables.config import RendererConfig, SenderSpec, TrialConfig
 from trainables.receiver import Receiver
 from trainables.render import Renderer
@@ -122,7 +123,6 @@ def build_agents(
 ) -> Agents:
     """The four agents on ``device``. f_R runs under bf16 autocast when ``cfg.backbone_bf16``
     on CUDA, never on CPU, where bf16 is slower (tests switch ``Embed.autocast`` on)."""
-    from trainables.backbones import load_backbone
 
     r = cfg.receiver
     if backbone is None:

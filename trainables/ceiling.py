@@ -16,8 +16,11 @@ import numpy as np
 import torch
 
 from trainables.config import TrialConfig
+from trainables.data import test_games
+from trainables.pretrain import draw
 from trainables.receiver import Receiver
 from trainables.results.columns import SPLITS
+from trainables.trial import Trial
 
 BUDGETS = (30, 100, 300, 1500)
 """The default budgets of updates (``sketchsweep ceiling`` and ``evaluate --newcomer``)."""
@@ -30,7 +33,6 @@ classes; unseen classes have nothing a supervised receiver could learn from)."""
 @torch.no_grad()
 def _canvas_feats(trial, split: str, steps: int) -> torch.Tensor:
     """f_R trunk of each image's canvas after every one of ``steps`` steps: [T, N, D]."""
-    from trainables.pretrain import draw
 
     a = trial.agents
     sketch = trial.splits[split]["sketch"]
@@ -53,8 +55,6 @@ def ceiling(
     """{"k": [1..T], "updates": [...], "acc": {split: [[acc per budget] per k]}, "games":
     {split: test games}}; T is
     ``steps`` (default max_steps; a newcomer to a one-step pair reads one step)."""
-    from trainables.data import test_games
-    from trainables.trial import Trial
 
     torch.manual_seed(cfg.seed)
     trial = Trial(cfg, sender_init=sender_init, dataset=dataset)

@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from trainables.config import TrialConfig
+from trainables.data import test_games
 from trainables.record import record_games
 from trainables.results.columns import METRIC_COLUMNS, SPLITS
 from trainables.results.sink import Sink, Sinks
@@ -42,7 +43,6 @@ def run_trial(
 ) -> dict[str, float]:
     """Train to ``cfg.optim.iterations``, resuming from ``state``, handing every event to each
     of ``sinks`` in order (closed at the end); returns the last metrics."""
-    from trainables.data import test_games
 
     if cfg.threads and resolve_device(cfg.device).type == "cpu":
         torch.set_num_threads(cfg.threads)

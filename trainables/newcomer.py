@@ -14,6 +14,7 @@ same initial weights and the same games, so the two rows differ only by the send
 from __future__ import annotations
 
 from trainables.ceiling import MEASURED, ceiling
+from trainables.data import load_dataset
 from trainables.pairs import Pair
 from trainables.results.columns import NEWCOMER_SENDERS
 
@@ -22,7 +23,6 @@ def newcomer(pair: Pair, pretrained: dict | bytes, updates: list[int], dataset=N
     """Rows of newcomer/ (docs/layout.md): a fresh receiver learning from ``pretrained`` (the
     sender's weights before the game) and from ``pair``'s sender, for every k, budget in
     ``updates`` and measured split; ``dataset``: the pair's own, loaded (None: load it)."""
-    from trainables.data import load_dataset
 
     cfg = pair.cfg
     if dataset is None:

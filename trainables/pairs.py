@@ -30,6 +30,7 @@ from trainables.config import (
 )
 from trainables.data import Dataset, Split, load_dataset, test_games
 from trainables.errors import DataError
+from trainables.layouts import plan_of
 from trainables.results.columns import SPLITS
 from trainables.splits import norm
 from trainables.trial import Trial
@@ -89,7 +90,6 @@ def evaluation_data(
         ds = load_dataset(cfg.data, size=size)
         return Evaluation(ds, SPLITS, f"{ds.name}, the trial's own dataset: all three splits")
     if trained is None:
-        from trainables.layouts import plan_of
 
         trained = plan_of(cfg.data).train
     ds = load_dataset(data, size=size)

@@ -30,6 +30,7 @@ import torch.nn.functional as F
 from trainables.agents import make_renderer, make_sender
 from trainables.cache import cache_dir, lock_news_s
 from trainables.config import SenderSpec, TrialConfig
+from trainables.data import load_dataset
 from trainables.results.files import write_atomic
 from trainables.sender import coord_planes, sender_planes
 
@@ -253,7 +254,6 @@ def pretrained_sender(cfg: TrialConfig, progress: bool = False, dataset=None, lo
     with ``pretrain_threads`` torch threads whoever calls, so the sender is one per key.
     While another process holds the lock, ``log`` (``print`` if ``progress``) says so every
     ``lock_news_s()``."""
-    from trainables.data import load_dataset
 
     spec = cfg.sender_spec
     size = spec.renderer.canvas_size

@@ -16,7 +16,9 @@ import torch
 
 from trainables.agents import build_agents, features, to_tensor_images
 from trainables.config import TrialConfig
+from trainables.data import load_dataset
 from trainables.game import Batch, Play, Rollout, rollout
+from trainables.pretrain import pretrained_sender
 from trainables.reinforce import reinforce_cumulative, reinforce_final
 from trainables.results.columns import KSTEPS, SPLITS
 from trainables.surrogate import WaitRule, surrogate_losses
@@ -67,7 +69,6 @@ class Trial:
         """``sender_init``: the pretrained sender's bytes or state dict (None: pretrain or load
         the cached one); ``dataset``: a loaded dataset (None: load cfg.data); ``backbone``: an
         f_R module to use instead of loading cfg.receiver.backbone (the bench's random weights)."""
-        from trainables.data import load_dataset
 
         self.cfg = cfg
         self.device = resolve_device(cfg.device)
@@ -76,7 +77,6 @@ class Trial:
         self.ds = dataset if dataset is not None else load_dataset(cfg.data, size=size)
         self.agents = build_agents(cfg, self.device, backbone)
         if sender_init is None:
-            from trainables.pretrain import pretrained_sender
 
             sender_init = pretrained_sender(cfg, dataset=self.ds)
         if not isinstance(sender_init, dict):

@@ -13,6 +13,10 @@ from __future__ import annotations
 
 from collections import defaultdict
 
+from trainables.game import Play, decide, finish_rollout
+from trainables.render import allpairs_stroke_maps, composite
+from trainables.sender import coord_planes, explore, sender_planes
+
 
 def straightforward_step(trial, images) -> dict[str, float]:
     """One iteration like Trial.train_step, computed the way the reference code does it.
@@ -43,9 +47,6 @@ def _straightforward_rollout(trial, batch, ctx_img):
     import torch
     from torch.func import functional_call
 
-    from trainables.game import Play, decide, finish_rollout
-    from trainables.render import allpairs_stroke_maps, composite
-    from trainables.sender import coord_planes, explore, sender_planes
 
     a, cfg, dev = trial.agents, trial.cfg, trial.device
     r, steps, gen = a.renderer, cfg.steps, trial.play_gen
