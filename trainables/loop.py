@@ -1,6 +1,6 @@
 """Run one trial to its last iteration: Algorithm 1's outer loop of SPEC section 3.
 
-``run_trial`` drives a ``Trial`` (trainable.py): it trains, validates, plays the fixed test
+``run_trial`` drives a ``Trial`` (trial.py): it trains, validates, plays the fixed test
 games, and hands metrics, evaluations, canvases, recorded games and checkpoints to its list of
 sinks (``trainables.results.sink``: storage, Tune's reports, loggers, ...); it resumes
 bit-for-bit from a checkpoint's bytes. Nothing here knows of files or Ray.
@@ -17,10 +17,11 @@ import numpy as np
 import torch
 
 from trainables.config import TrialConfig
+from trainables.data import test_games
 from trainables.record import record_games
 from trainables.results.columns import METRIC_COLUMNS, SPLITS
 from trainables.results.sink import Sink, Sinks
-from trainables.trainable import Trial, resolve_device
+from trainables.trial import Trial, resolve_device
 
 
 def _ident(cfg: TrialConfig) -> dict[str, Any]:
@@ -42,7 +43,6 @@ def run_trial(
 ) -> dict[str, float]:
     """Train to ``cfg.optim.iterations``, resuming from ``state``, handing every event to each
     of ``sinks`` in order (closed at the end); returns the last metrics."""
-    from trainables.data import test_games
 
     if cfg.threads and resolve_device(cfg.device).type == "cpu":
         torch.set_num_threads(cfg.threads)

@@ -30,14 +30,17 @@ import torch.nn.functional as F
 from trainables.agents import make_renderer, make_sender
 from trainables.cache import cache_dir, lock_news_s
 from trainables.config import SenderSpec, TrialConfig
+from trainables.data import load_dataset
 from trainables.results.files import write_atomic
 from trainables.sender import coord_planes, sender_planes
 
 SENDER_CODE = 3
 """The version of the sender's computation, in its key: a cache written by code that
-computes the sender differently is never reused (2: the sender runs NCHW, not channels_last,
-so its gradients no longer depend on the thread count, tests/trainables/test_threads.py;
-3: the renderer takes at least render.min_samples points a stroke, so strokes have no gaps)."""
+computes the sender differently is never reused. Raise it when a change to the sender, the
+renderer or pretraining changes the weights pretraining makes from the same spec (today's:
+the sender runs NCHW, so its gradients do not depend on the thread count,
+tests/trainables/test_threads.py; the renderer takes at least render.min_samples points a
+stroke, so strokes have no gaps)."""
 
 
 def sender_key(spec: SenderSpec, ds) -> str:
@@ -251,7 +254,6 @@ def pretrained_sender(cfg: TrialConfig, progress: bool = False, dataset=None, lo
     with ``pretrain_threads`` torch threads whoever calls, so the sender is one per key.
     While another process holds the lock, ``log`` (``print`` if ``progress``) says so every
     ``lock_news_s()``."""
-    from trainables.data import load_dataset
 
     spec = cfg.sender_spec
     size = spec.renderer.canvas_size
