@@ -167,7 +167,7 @@ def faulty_run_trial(cfg, sinks, state=None, sender_init=None, dataset=None, *, 
     injected in the worker: 'kill' SIGKILLs the worker process once (a marker file remembers
     it), 'nan' makes the actor loss NaN (every time: a real divergence repeats on resume)."""
     from trainables import loop
-    from trainables import trainable as tr
+    from trainables import trial as tr
 
     what, at = plan.get(cfg.name, (None, 0))
     step, losses = tr.Trial.train_step, tr.Trial.losses

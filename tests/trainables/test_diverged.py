@@ -9,7 +9,7 @@ import pytest
 import torch
 from toydata import toy_overrides
 
-from trainables import trainable as tr
+from trainables import trial as tr
 from trainables.config import make_config
 from trainables.loop import run_trial
 from trainables.results.sink import Sink

@@ -13,10 +13,6 @@ from __future__ import annotations
 
 from collections import defaultdict
 
-from trainables.game import Play, decide, finish_rollout
-from trainables.render import allpairs_stroke_maps, composite
-from trainables.sender import coord_planes, explore, sender_planes
-
 
 def straightforward_step(trial, images) -> dict[str, float]:
     """One iteration like Trial.train_step, computed the way the reference code does it.
@@ -47,6 +43,11 @@ def _straightforward_rollout(trial, batch, ctx_img):
     import torch
     from torch.func import functional_call
 
+    # torch comes with these: imported here, so that `sketchsweep --help` (which
+    # registers bench) stays light (tests/sketchsweep/test_cli.py)
+    from trainables.game import Play, decide, finish_rollout
+    from trainables.render import allpairs_stroke_maps, composite
+    from trainables.sender import coord_planes, explore, sender_planes
 
     a, cfg, dev = trial.agents, trial.cfg, trial.device
     r, steps, gen = a.renderer, cfg.steps, trial.play_gen

@@ -10,7 +10,6 @@ import time
 from collections import defaultdict
 
 from trainables.bench.timing import median_time, sync, timed
-from trainables.render import allpairs_stroke_maps, composite
 
 COMPONENTS = ("data", "sender", "renderer", "backbone", "heads", "optimiser", "other")
 """Parts of the iteration split; 'backbone' = f_R on canvases, 'heads' = receiver and value."""
@@ -165,6 +164,7 @@ def bench_renderer(trial, repeats: int) -> dict[str, float]:
     forward + backward, and forward alone."""
     import torch
 
+    from trainables.render import allpairs_stroke_maps, composite  # torch: as in baseline
 
     r, dev, cfg = trial.agents.renderer, trial.device, trial.cfg
     g = torch.Generator(dev).manual_seed(0)
