@@ -111,7 +111,7 @@ def cmd_ceiling(args: argparse.Namespace) -> int:
 
     updates = budgets(args.updates)
     cfg = trial_config(args.preset, merge_sets(parse_sets(args.set), dataset=args.dataset))
-    result = ceiling(cfg, updates)
+    result = ceiling(cfg, updates, log=lambda line: print(line, file=sys.stderr, flush=True))
     print(json.dumps(result) if args.json else format_table(result))
     return 0
 

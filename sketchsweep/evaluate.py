@@ -264,7 +264,7 @@ def newcomers(
     budgets = sorted(set(updates or BUDGETS))
     for t, pair in pairs.items():
         ds = load_dataset(pair.cfg.data, size=pair.cfg.renderer.canvas_size)
-        rows = newcomer(pair, _pretrained(exp_dir, pair, ds, log), budgets, dataset=ds)
+        rows = newcomer(pair, _pretrained(exp_dir, pair, ds, log), budgets, dataset=ds, log=log)
         write_part(out, "newcomer", columns.point_part(t, pair.iteration), rows)
         top = [r["acc"] for r in rows if r["updates"] == budgets[-1] and r["split"] == "seen"
                and r["k"] == pair.cfg.steps]  # fmt: skip

@@ -12,6 +12,9 @@ with k) and how fast a receiver can learn (it rises with updates).
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
+
 import numpy as np
 import torch
 
@@ -51,15 +54,21 @@ def ceiling(
     dataset=None,
     sender_init: bytes | dict | None = None,
     steps: int | None = None,
+    log: Callable[[str], None] | None = None,
 ) -> dict:
     """{"k": [1..T], "updates": [...], "acc": {split: [[acc per budget] per k]}, "games":
-    {split: test games}}; T is
-    ``steps`` (default max_steps; a newcomer to a one-step pair reads one step)."""
+    {split: test games}}; T is ``steps`` (default max_steps; a newcomer to a one-step pair
+    reads one step). ``log`` gets a line when the canvases are drawn and after each k."""
 
+    say = log or (lambda line: None)
+    start = time.perf_counter()
     torch.manual_seed(cfg.seed)
     trial = Trial(cfg, sender_init=sender_init, dataset=dataset)
     a, m, t_max = trial.agents, cfg.game.num_choices, steps or cfg.game.max_steps
     feats = {s: _canvas_feats(trial, s, t_max) for s in MEASURED}
+    images = " and ".join(f"{feats[s].shape[1]} {s}" for s in MEASURED)
+    say(f"drew the canvases of {images} images over {t_max} steps "
+        f"({time.perf_counter() - start:.0f} s)")  # fmt: skip
     games = {s: test_games(trial.ds, s, num_choices=m) for s in MEASURED}
     blank = a.embed(torch.zeros(1, 1, cfg.renderer.canvas_size, cfg.renderer.canvas_size,
                                 device=trial.device))
@@ -97,6 +106,8 @@ def ceiling(
                         rows[s].append(float(hit.float().mean()))
         for s in MEASURED:
             acc[s].append(rows[s])
+        say(f"k = {k} of {t_max}: seen {rows['seen'][-1]:.3f} after {max(updates)} updates "
+            f"({time.perf_counter() - start:.0f} s)")  # fmt: skip
     n = {s: len(games[s]["target"]) for s in MEASURED}
     return {"k": list(range(1, t_max + 1)), "updates": sorted(updates), "acc": acc, "games": n}
 

@@ -13,16 +13,25 @@ same initial weights and the same games, so the two rows differ only by the send
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from trainables.ceiling import MEASURED, ceiling
 from trainables.data import load_dataset
 from trainables.pairs import Pair
 from trainables.results.columns import NEWCOMER_SENDERS
 
 
-def newcomer(pair: Pair, pretrained: dict | bytes, updates: list[int], dataset=None) -> list[dict]:
+def newcomer(
+    pair: Pair,
+    pretrained: dict | bytes,
+    updates: list[int],
+    dataset=None,
+    log: Callable[[str], None] | None = None,
+) -> list[dict]:
     """Rows of newcomer/ (docs/layout.md): a fresh receiver learning from ``pretrained`` (the
     sender's weights before the game) and from ``pair``'s sender, for every k, budget in
-    ``updates`` and measured split; ``dataset``: the pair's own, loaded (None: load it)."""
+    ``updates`` and measured split; ``dataset``: the pair's own, loaded (None: load it);
+    ``log`` gets ceiling's progress lines, each naming the trial and the sender."""
 
     cfg = pair.cfg
     if dataset is None:
@@ -32,7 +41,9 @@ def newcomer(pair: Pair, pretrained: dict | bytes, updates: list[int], dataset=N
     rows = []
     senders = zip(NEWCOMER_SENDERS, (pretrained, pair.sender), (0, pair.iteration))
     for sender, weights, at in senders:
-        out = ceiling(cfg, updates, dataset=dataset, sender_init=weights, steps=cfg.steps)
+        say = None if log is None else (lambda line, s=sender: log(f"{pair.name}, {s}: {line}"))
+        out = ceiling(cfg, updates, dataset=dataset, sender_init=weights, steps=cfg.steps,
+                      log=say)  # fmt: skip
         rows += [
             {**keys, "sender": sender, "sender_iteration": at, "k": k, "updates": budget,
              "split": split, "acc": out["acc"][split][i][j], "games": out["games"][split]}

@@ -138,6 +138,7 @@ def test_cross_play_and_newcomers_go_into_report_md_and_html(sweep, tmp_path, ca
     rc, said, _ = evaluate(sweep, "--newcomer", "--updates", "2,4", "--trial", TRIALS[0],
                            "--trial", TRIALS[2], "--out", out, capsys=capsys)  # fmt: skip
     assert rc == 0 and "a newcomer after 4 updates reads the pretrained sender at" in said
+    assert f"{TRIALS[0]}, trained: k = 3 of 3: seen" in said  # its progress, k by k
     nc = pd.read_parquet(out / "newcomer")
     # 2 trials x 2 senders x k = 1..3 x 2 budgets x 2 splits
     assert len(nc) == 2 * 2 * 3 * 2 * 2 and set(nc["updates"]) == {2, 4}
