@@ -249,15 +249,15 @@ class ReceiverConfig:
     raw dot product."""
     wait_bias: float = _num(0.0)
     """Constant added to the receiver's wait logit (ours, an experiment; 0 = SPEC and [ref]).
-    Below 0 the untrained receiver prefers to choose; see docs/results.md for what that does
-    under ``bootstrap_last``."""
+    Below 0 the untrained receiver prefers to choose; docs/experiments/waiting-rule.md says
+    what that does under ``bootstrap_last``."""
     frozen_ops: bool = True
     """Back-propagate through f_R without storing its layers' inputs (trainables/frozen.py):
     the same gradients bit for bit, a third of the memory (engineering, not science; false
     only to measure what it saves: ``docs/experiments/scripts/ab_frozen_ops.py``)."""
     value_init: ValueInit = "default"
     """v_phi's output layer at init: 'default' [ref] (PyTorch's) or 'zero' (ours, an
-    experiment: v_phi = 0 at the start for every seed; docs/results.md)."""
+    experiment: v_phi = 0 at the start for every seed; docs/experiments/waiting-rule.md)."""
 
 
 @dataclass(frozen=True)
@@ -497,8 +497,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     # Ours: the paper's contrast on emoji40 on 2 CPU cores, one trial a core (the main job's
     # time: docs/results.md). Every row where it departs from `paper` is in docs/fidelity.md
     # with the number behind it. Engineering: a 64 px canvas, a quarter-width sender,
-    # EfficientNet-Lite0, the schedules scaled to 1200 iterations (the reference's 48 lr
-    # decays spread over the 720 iterations after warm-up: decay_every 15). Science: one
+    # EfficientNet-Lite0, the schedules scaled down (decay_every 15: the reference's 48 lr
+    # decays compressed into 720 iterations, so 60 in the 900 after warm-up). Science: one
     # stroke per step at batch 64, the GroupNorm sender, ImageNet-normalised input, scaled
     # logits, sender lr 1e-5, no dropout on Lite0's pooled features.
     "quick": {

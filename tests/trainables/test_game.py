@@ -250,7 +250,8 @@ def test_test_games_follow_num_choices(toy_dataset):
 
 
 def test_value_init_zero_starts_v_at_zero_for_every_input(toy_dataset):
-    """value_init: zero (an experiment of docs/results.md): v_phi = 0 before any update."""
+    """value_init: zero (an experiment of docs/experiments/waiting-rule.md): v_phi = 0 before
+    any update."""
     zero, default = (Trial(_cfg(toy_dataset, value_init=v)) for v in ("zero", "default"))
     for tr in (zero, default):
         b = _batch(tr)
