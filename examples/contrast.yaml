@@ -4,8 +4,9 @@
 # the paper and why).
 #   python -m sketchsweep launch examples/contrast.yaml
 #   python -m sketchsweep analyze results/contrast
-# One trial a core: on this project's 2-core machine a complete trial of 1200 iterations
-# takes about 1.5-2 hours, a one-step trial under half an hour (docs/results.md).
+# One trial a core: on this project's 2-core machine, beside other work, a complete trial of
+# 1200 iterations took 1-2 hours and a one-step trial 18-40 min
+# (docs/results/data/contrast/RUNS.md); retrieve and sender-fixed have not been run.
 name: contrast
 storage: results
 settings: [complete, one-step, retrieve, sender-fixed]

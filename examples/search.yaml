@@ -28,7 +28,7 @@ search:
     wait_bias: {uniform: [-4.0, 0.0]}            # waiting-rule.md tried -2 and -4
     batch_size: {choice: [32, 64]}               # quick: 64; the probes tried 32 and 64
   num_samples: 12       # points, each run on seeds 0, 1 and 2
-  algorithm: random     # or optuna / hyperopt: pip install -e ".[optuna]"
+  algorithm: random     # or optuna / hyperopt: pip install -e ".[optuna]" / ".[hyperopt]"
   scheduler: asha
   metric: val_acc
   mode: max

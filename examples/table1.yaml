@@ -1,6 +1,7 @@
 # The paper's Table 1 on the bundled data: every setting, three seeds, the quick preset.
-# 18 trials, one a core (a trial's time on this project's 2-core machine is in
-# docs/results.md); run it in parts by stopping (Ctrl-C) and relaunching, which resumes.
+# 18 trials, one a core (complete's and one-step's times on this project's 2-core machine
+# are in docs/results/data/contrast/RUNS.md; the other settings' are not measured); run it in
+# parts by stopping (Ctrl-C) and relaunching, which resumes.
 #   python -m sketchsweep launch examples/table1.yaml
 #   python -m sketchsweep analyze results/table1
 name: table1
