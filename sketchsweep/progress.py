@@ -36,9 +36,10 @@ from trainables.results.columns import flat_trial_name
 WINDOW = 10
 """A trial's speed is measured over its latest this many reports (about a minute of it)."""
 PRIOR_IT_PER_S = 0.5
-"""The speed assumed for a setting while no trial of any setting has measured one (about the
-quick preset on one CPU core, docs/benchmarks.md); once some setting has, the median of the
-measured settings' speeds stands in for the others. An ETA that uses either starts with ~."""
+"""The speed assumed for a setting while no trial of any setting has measured one: between the
+quick start's complete (0.27 it/s) and one-step (0.71 it/s) trials on one CPU core each
+(docs/results/data/quick/RUNS.md); once some setting has, the median of the measured
+settings' speeds stands in for the others. An ETA that uses either starts with ~."""
 
 
 def _fmt(v: Any, spec: str) -> str:
