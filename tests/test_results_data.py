@@ -13,6 +13,10 @@ from analysis.headline import headline, targets, to_markdown
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 DATA = DOCS / "results" / "data"
 PAGE = (DOCS / "results.md").read_text()
+HEADLINE = {"contrast", "quick"}
+"""The experiments whose tables stand in docs/results.md; any other (a lever's runs) stands in
+the docs/experiments/ page that reports it."""
+EXPERIMENT_PAGES = {p.name: p.read_text() for p in sorted((DOCS / "experiments").glob("*.md"))}
 EXPERIMENTS = sorted(p for p in DATA.iterdir() if (p / "evals").is_dir()) if DATA.is_dir() else []
 
 
@@ -23,10 +27,14 @@ def test_there_is_committed_data():
 @pytest.mark.parametrize("folder", EXPERIMENTS, ids=[p.name for p in EXPERIMENTS])
 def test_headline_table_is_rebuilt_from_the_parquet(folder):
     table = headline(folder)
-    md = to_markdown(table)
-    assert md in PAGE, f"docs/results.md does not hold {folder.name}'s table:\n{md}"
-    line = targets(table)
-    assert line in PAGE, f"docs/results.md does not hold {folder.name}'s targets line:\n{line}"
+    md, line = to_markdown(table), targets(table)
+    if folder.name in HEADLINE:
+        pages = {"results.md": PAGE}
+    else:
+        pages = {n: t for n, t in EXPERIMENT_PAGES.items() if f"data/{folder.name}/" in t}
+    where = ", ".join(pages) or f"no page (none of docs/experiments/ links data/{folder.name}/)"
+    assert any(md in t for t in pages.values()), f"{where} lacks {folder.name}'s table:\n{md}"
+    assert any(line in t for t in pages.values()), f"{where} lacks its targets line:\n{line}"
 
 
 @pytest.mark.parametrize("folder", EXPERIMENTS, ids=[p.name for p in EXPERIMENTS])
