@@ -80,7 +80,8 @@ def to_markdown(t: pd.DataFrame) -> str:
     for name, d in t.groupby("label", sort=False):
         cols = list(dict.fromkeys(zip(d["split"], d["updates"])))
         ks = sorted(set(d["k"]))
-        lines += [f"**{name}** (canvases after {'/'.join(map(str, ks))} sender steps)", ""]
+        steps = "sender step" if ks == [1] else "sender steps"
+        lines += [f"**{name}** (canvases after {'/'.join(map(str, ks))} {steps})", ""]
         head = ["sender", *(f"{split_title(s)} @{u}" for s, u in cols), "seeds"]
         lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         by = {(r.sender, r.split, r.updates): r for r in d.itertuples()}

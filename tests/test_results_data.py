@@ -84,6 +84,22 @@ def test_crossplay_table_is_rebuilt_from_the_parquet():
                 assert f"| seed {seed} | {cells} |" in PAGE, (seed, cells)
 
 
+def test_newcomer_tables_are_rebuilt_from_the_parquet():
+    """The page's new-participant tables (complete's and one-step's), from contrast/newcomer/
+    as ``analysis.newcomer`` writes them into report.md."""
+    import pandas as pd
+
+    from analysis import newcomer
+
+    parts = sorted((DATA / "contrast" / "newcomer").glob("*.parquet"))
+    assert len(parts) == 10, "one part per contrast trial"
+    md = newcomer.to_markdown(newcomer.table(pd.concat([pd.read_parquet(f) for f in parts])))
+    head = f"_{newcomer.HEAD}_\n\n"
+    assert md.startswith(head) and md.count("\n**") == 2  # complete's and one-step's
+    body = md[len(head):].strip()  # the page says what the table is in its own words
+    assert body in PAGE, f"docs/results.md lacks the newcomer tables:\n{body}"
+
+
 CONVENTIONS = DOCS / "results" / "contrast"
 
 
