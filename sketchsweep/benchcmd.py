@@ -12,6 +12,7 @@ import json
 
 from sketchsweep.cliargs import int_list, merge_sets, parse_sets, trial_config
 from trainables.bench import SCALE_BATCHES, SCALE_CANVASES, bench, format_report
+from trainables.bench.measure import read_state, state_config
 from trainables.errors import UserError
 
 
@@ -50,7 +51,7 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import torch
+    import torch  # lazy: torch, kept off --help
 
     sets = merge_sets(parse_sets(args.set), threads=args.threads)
     sets.setdefault("threads", 1)
@@ -64,8 +65,6 @@ def run(args: argparse.Namespace) -> int:
     )
     state = None
     if args.state:
-        from trainables.bench.measure import read_state, state_config
-
         state = read_state(args.state)
         cfg = state_config(state, **{k: sets[k] for k in ("threads", "device")})
         if set(sets) - {"threads", "device"}:

@@ -17,6 +17,7 @@ import pyarrow.fs as pafs
 
 from sketchsweep.grid import BUNDLED_DATASETS, Grid, GridError, dataset_path, diff
 from trainables.config import DataConfig, field_names, unknown_fields
+from trainables.data import SPLITS, load_dataset, test_games
 from trainables.errors import UserError
 from trainables.layouts import dataset_problem
 from trainables.results.files import is_uri
@@ -116,8 +117,6 @@ def check_split_sets(sets: dict[str, Any]) -> None:
 def check_data(trials: list) -> None:
     """Load the dataset as the trials will (they share one data config) and plan its test
     games: a folder with too few classes or images is a UserError before Ray starts."""
-    from trainables.data import SPLITS, load_dataset, test_games
-
     cfg = trials[0]
     ds = load_dataset(cfg.data, size=cfg.renderer.canvas_size)
     for split in SPLITS:
@@ -145,7 +144,7 @@ def local_resources() -> dict[str, float]:
     detection finds (within CUDA_VISIBLE_DEVICES), found without starting Ray."""
     gpus = 0
     try:
-        from ray._private import accelerators
+        from ray._private import accelerators  # lazy: ray, kept off --help
 
         manager = accelerators.get_accelerator_manager_for_resource("GPU")
         gpus = manager.get_current_node_num_accelerators()
@@ -160,7 +159,7 @@ def local_resources() -> dict[str, float]:
 def cluster_resources() -> list[dict[str, float]]:
     """Resources of each node of the connected Ray cluster, alive or one the autoscaler may
     start."""
-    import ray
+    import ray  # lazy: ray, kept off --help
 
     nodes = [n["Resources"] for n in ray.nodes() if n.get("Alive")]
     try:

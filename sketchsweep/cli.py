@@ -28,12 +28,13 @@ from sketchsweep.runner import check_stored_config, run_stored
 from trainables.data import load_dataset
 from trainables.errors import CommandParser, exit_code, one_line
 from trainables.results.files import write_atomic
+from trainables.results.storage import ParquetSink
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
     with Heartbeat() as hb:  # importing Ray Tune alone can take longer than the heartbeat
         hb.doing("loading Ray Tune", tell=False)
-        from sketchsweep.launch import launch
+        from sketchsweep.launch import launch  # lazy: ray, kept off --help
 
     return launch(args.grid, address=args.address, storage=args.storage, dry_run=args.dry_run)
 
@@ -60,11 +61,10 @@ def run_one(cfg: Any, out: str) -> int:
 
 
 def _run_one(cfg: Any, out: str, hb: Heartbeat) -> int:
-    import torch  # heavy: only once a trial is to run
+    import torch  # lazy: torch, kept off --help
 
-    from trainables.loop import run_trial
-    from trainables.pretrain import pretrained_sender
-    from trainables.results.storage import ParquetSink
+    from trainables.loop import run_trial  # lazy: torch
+    from trainables.pretrain import pretrained_sender  # lazy: torch
 
     name = cfg.name
     check_batch(cfg)
@@ -91,7 +91,7 @@ def _run_one(cfg: Any, out: str, hb: Heartbeat) -> int:
 
 
 def cmd_pretrain(args: argparse.Namespace) -> int:
-    from trainables.pretrain import pretrained_sender  # heavy: torch
+    from trainables.pretrain import pretrained_sender  # lazy: torch, kept off --help
 
     over = merge_sets(parse_sets(args.set), dataset=args.dataset, canvas_size=args.canvas)
     cfg = trial_config(args.preset, over)
@@ -107,7 +107,7 @@ def cmd_pretrain(args: argparse.Namespace) -> int:
 
 
 def cmd_ceiling(args: argparse.Namespace) -> int:
-    from trainables.ceiling import ceiling, format_table  # heavy: torch
+    from trainables.ceiling import ceiling, format_table  # lazy: torch, kept off --help
 
     updates = budgets(args.updates)
     cfg = trial_config(args.preset, merge_sets(parse_sets(args.set), dataset=args.dataset))

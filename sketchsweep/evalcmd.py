@@ -76,7 +76,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    import torch
+    import torch  # lazy: torch, kept off --help
 
     if (args.cross or args.newcomer) and (args.dataset or args.set):
         raise UserError("--cross and --newcomer play on the trials' own data: drop --dataset")

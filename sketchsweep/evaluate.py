@@ -21,7 +21,12 @@ import json
 from collections.abc import Callable, Sequence
 from typing import Any
 
+import numpy as np
+
+from analysis.load import exists
 from sketchsweep.checks import check_dataset, check_split_sets
+from trainables.config import DataConfig, make_config
+from trainables.data import load_dataset
 from trainables.errors import UserError, closest
 from trainables.results import columns
 from trainables.results.files import write_atomic
@@ -62,8 +67,6 @@ def trials_of(exp_dir: str) -> list[str]:
 
 def choose(exp_dir: str, trials: Sequence[str] | None) -> list[str]:
     """``trials`` (default every trial of ``exp_dir``), each checked to be there."""
-    from analysis.load import exists  # the one check that a folder or URI is there
-
     if not exists(exp_dir):
         raise UserError(f"experiment {exp_dir} does not exist: pass a sweep's or trial's folder")
     known = trials_of(exp_dir)
@@ -103,7 +106,7 @@ def state_of(exp_dir: str, trial: str, at: int | None = None) -> bytes:
 
 def pair_of(exp_dir: str, trial: str, at: int | None = None):
     """The trained pair of ``trial`` (trainables.pairs.Pair) from its checkpoint."""
-    from trainables.pairs import read_pair
+    from trainables.pairs import read_pair  # lazy: torch, kept off --help
 
     try:
         return read_pair(state_of(exp_dir, trial, at))
@@ -124,8 +127,6 @@ def chosen_pairs(exp_dir: str, trials: Sequence[str] | None, at: int | None) -> 
 
 def trained_classes(exp_dir: str, trial: str) -> list[str] | None:
     """The training classes of ``trial``, from its sketches (an npz's class_names), or None."""
-    import numpy as np
-
     fs, root = resolve(exp_dir)
     folder = join(root, "sketches", trial)
     for name in list_files(fs, folder):
@@ -166,8 +167,8 @@ def evaluate(
     beside the experiment): evals/, games/ (with their images, for the viewer), sketches/ of
     the seen games, configs/ and evaluation.json. ``sets``: data fields for ``dataset``'s
     split (e.g. train_classes). Returns the set's path."""
-    from trainables.loop import evaluate as play_and_record
-    from trainables.pairs import evaluation_data, fixed_games, restore
+    from trainables.loop import evaluate as play_and_record  # lazy: torch, kept off --help
+    from trainables.pairs import evaluation_data, fixed_games, restore  # lazy: torch
 
     data_of = _data_configs(dataset, sets)  # every error before any play
     out = out or columns.evaluations_dir(exp_dir)
@@ -217,7 +218,7 @@ def cross(
     'within': of the same setting and gamma; 'all': any) on the seen test games, under the
     receiver's rules; one part ``<out>/crossplay/<sender>__<receiver>__<iteration>.parquet``
     each. Returns the crossplay folder."""
-    from trainables.pairs import cross_play
+    from trainables.pairs import cross_play  # lazy: torch, kept off --help
 
     if mode not in CROSS_MODES:
         raise UserError(f"--cross {mode!r}: use one of {', '.join(CROSS_MODES)}")
@@ -255,9 +256,8 @@ def newcomers(
     """A newcomer to each chosen trial's sender, before the game and at its checkpoint
     (trainables.newcomer), after each budget of ``updates`` (default ceiling.BUDGETS); one part
     ``<out>/newcomer/<trial>__<iteration>.parquet`` each. Returns the newcomer folder."""
-    from trainables.ceiling import BUDGETS
-    from trainables.data import load_dataset
-    from trainables.newcomer import newcomer
+    from trainables.ceiling import BUDGETS  # lazy: torch, kept off --help
+    from trainables.newcomer import newcomer  # lazy: torch
 
     out = out or columns.evaluations_dir(exp_dir)
     pairs = chosen_pairs(exp_dir, trials, at)
@@ -281,8 +281,8 @@ def _pretrained(exp_dir: str, pair, ds, log: Log) -> dict:
     """The sender's weights before the game: its own where the setting never trains it, its
     checkpoint at iteration 0 where kept, else the pretrained sender (this machine's cache,
     pretrained again if it is not there)."""
-    from trainables.pairs import read_pair
-    from trainables.pretrain import pretrained_sender
+    from trainables.pairs import read_pair  # lazy: torch, kept off --help
+    from trainables.pretrain import pretrained_sender  # lazy: torch
 
     if not pair.cfg.rules.sender_trained:
         return pair.sender
@@ -299,8 +299,6 @@ def _pretrained(exp_dir: str, pair, ds, log: Log) -> dict:
 def _data_configs(dataset: str | None, sets: dict[str, Any] | None):
     """cfg -> the data config ``dataset`` is read with for a trial of ``cfg`` (its own split
     fields, with ``sets``), or None for the trial's own data."""
-    from trainables.config import DataConfig, make_config
-
     check_split_sets(sets or {})
     if dataset is None:
         if sets:

@@ -25,10 +25,13 @@ import math
 import os
 import re
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import yaml
 
+from sketchsweep.loggers import LOGGERS
+from sketchsweep.search import Search
+from sketchsweep.search import parse as parse_search
 from trainables.config import (
     SENDER_SPEC_FIELDS,
     TrialConfig,
@@ -41,9 +44,6 @@ from trainables.config import (
 from trainables.errors import UserError, unknown_names
 from trainables.results.columns import flat_trial_name
 from trainables.results.files import is_uri
-
-if TYPE_CHECKING:
-    from sketchsweep.search import Search
 
 BUNDLED_DATASETS = ("emoji40",)
 _AXES = ("setting", "seed", "gamma", "dataset")
@@ -284,8 +284,6 @@ def _search(v: Any, preset: str, overrides: dict[str, Any], path: str) -> Search
     """The grid's search block, every value its space can draw checked as an override."""
     if v is None:
         return None
-    from sketchsweep import search
-
     space = v.get("space") if isinstance(v, dict) else None
     both = [k for k in space if k in overrides] if isinstance(space, dict) else []
     if both:
@@ -295,14 +293,12 @@ def _search(v: Any, preset: str, overrides: dict[str, Any], path: str) -> Search
         check_batch(make_config(preset, **{**overrides, name: value}))
 
     try:
-        return search.parse(v, check_value, SENDER_SPEC_FIELDS)
+        return parse_search(v, check_value, SENDER_SPEC_FIELDS)
     except UserError as e:
         raise GridError(f"{path}: {e}") from None
 
 
 def _loggers(v: Any, path: str) -> tuple[str, ...]:
-    from sketchsweep.loggers import LOGGERS
-
     known = ", ".join(LOGGERS)
     if not isinstance(v, list):
         raise GridError(f"{path}: loggers must be a list like [tensorboard], got {v!r}")

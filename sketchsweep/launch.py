@@ -30,8 +30,11 @@ from collections.abc import Callable
 from typing import Any
 
 import pyarrow.fs as pafs
+import ray
+from ray import tune
+from ray._private import ray_constants
 
-from sketchsweep.checks import (  # noqa: F401 (check_storage: also sketchsweep.cli's)
+from sketchsweep.checks import (
     check_data,
     check_dataset,
     check_resources,
@@ -42,9 +45,20 @@ from sketchsweep.checks import (  # noqa: F401 (check_storage: also sketchsweep.
 )
 from sketchsweep.grid import Grid, GridError, load, sender_name
 from sketchsweep.loggers import TUNE_LOGGERS, check_loggers, trial_loggers, tune_callbacks
-from sketchsweep.progress import Heartbeat, resume_command, say, summarise
+from sketchsweep.progress import (
+    Heartbeat,
+    Progress,
+    QuietTune,
+    doing,
+    resume_command,
+    say,
+    summarise,
+)
 from sketchsweep.runner import run_stored
 from sketchsweep.search import escape
+from sketchsweep.tuning import ResultFile, StopMarks, dry_points, tune_setup
+from trainables.config import from_flat
+from trainables.data import load_dataset
 from trainables.errors import UserError
 from trainables.results.columns import METRIC_COLUMNS, flat_trial_name
 from trainables.results.files import is_uri, write_atomic
@@ -123,8 +137,6 @@ def _launch(
     if dry_run:
         return dry_run_resources(grid, trials, address)
 
-    import ray
-
     tmp = tempfile.mkdtemp(prefix="sks-ray-")
     saved_env = {
         k: os.environ.get(k) for k in [*TUNE_ENV, *LOOPBACK_ENV, "RAY_TMPDIR", "PYTHONPATH"]
@@ -160,8 +172,6 @@ def dry_run_resources(grid: Grid, trials: list, address: str | None) -> int:
     cannot hold a trial is an error; this machine, with a warning after the list, is not (a
     grid meant for a cluster is dry-run on a laptop)."""
     if address is not None:  # the cluster's nodes: join it, look, leave
-        import ray
-
         try:
             init_ray(address, None)
             check_resources(grid.resources, cluster_resources())
@@ -195,8 +205,6 @@ def print_trials(grid: Grid, trials: list) -> None:
     res = grid.resources
     flats = [c.to_flat() for c in trials]
     if grid.search is not None:
-        from sketchsweep.tuning import dry_points
-
         flats = dry_points(grid.search, trials)
     s = grid.search
     what = "" if s is None else f" ({s.num_samples} points of a {s.algorithm} search)"
@@ -235,8 +243,6 @@ def record_grid(exp_dir: str, grid: Grid, grid_path: str) -> None:
 
 def init_ray(address: str | None, tmp: str | None) -> None:
     """Start a local Ray instance bound to loopback (``address`` None) or join a cluster."""
-    import ray
-
     if address is None:
         paths = [_ROOT, *filter(None, [os.environ.get("PYTHONPATH")])]
         os.environ["PYTHONPATH"] = os.pathsep.join(paths)  # workers import this project
@@ -272,8 +278,6 @@ def loopback_only():
     unless Ray runs as on macOS and Windows, where local clusters stay on loopback:
     RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0 (read when ray is imported; set here for Ray's
     processes, and in this process's Ray constants, which read it once)."""
-    from ray._private import ray_constants
-
     os.environ.update(LOOPBACK_ENV)
     before = ray_constants.ENABLE_RAY_CLUSTER
     ray_constants.ENABLE_RAY_CLUSTER = False
@@ -284,8 +288,6 @@ def loopback_only():
 
 
 def warn_local_storage(storage: str) -> None:
-    import ray
-
     if not is_uri(storage) and len([n for n in ray.nodes() if n.get("Alive")]) > 1:
         print(
             f"warning: storage {storage} is a local path on a multi-node cluster: every node "
@@ -299,16 +301,14 @@ def pretrain(trials: list) -> tuple[dict[str, bytes], dict[str, str]]:
     on a cache miss) per distinct sender (``pretrain.sender_key``), in the driver, before any
     trial starts; it says which sender it gets, and waits for another process's pretraining of
     the same one aloud."""
-    from sketchsweep import progress
-    from trainables import pretrain as pt
-    from trainables.data import load_dataset
+    from trainables import pretrain as pt  # lazy: torch, kept off a dry run
 
     datasets: dict[Any, Any] = {}
     keys: dict[str, tuple[str, Any]] = {}
     for cfg in trials:
         where = (cfg.data, cfg.renderer.canvas_size)
         if where not in datasets:
-            progress.doing(f"loading the dataset {cfg.data.dataset}", tell=False)
+            doing(f"loading the dataset {cfg.data.dataset}", tell=False)
             datasets[where] = load_dataset(cfg.data, size=cfg.renderer.canvas_size)
         keys[cfg.name] = (pt.sender_key(cfg.sender_spec, datasets[where]), where)
     senders: dict[str, bytes] = {}
@@ -320,7 +320,7 @@ def pretrain(trials: list) -> tuple[dict[str, bytes], dict[str, str]]:
             n = sum(k == key for k, _ in keys.values())
             many = f"{n} trials" if n > 1 else "1 trial"
             say(f"sender {key} for {many}: from the cache, else pretrained now")
-            progress.doing(f"pretraining sender {key}, its bar on stderr", tell=False)
+            doing(f"pretraining sender {key}, its bar on stderr", tell=False)
             data = pt.pretrained_sender(cfg, progress=True, dataset=datasets[where], log=say)
             by_key[key] = hashlib.sha256(data).hexdigest()
             senders.setdefault(by_key[key], data)
@@ -385,8 +385,6 @@ class TuneSink(Sink):
         now = time.monotonic()
         if self.every_row or (doing == self.doing and now - self.told < REPORT_S):
             return
-        from ray import tune
-
         self.doing, self.told = doing, now
         tune.report(
             {"iteration": iteration, "start_iteration": self.start_iteration, "doing": doing}
@@ -411,8 +409,6 @@ class TuneSink(Sink):
     def _validation(self, iteration: int, row: dict[str, Any]) -> None:
         """Report a validation to the search's scheduler, unless the checkpoint at this
         iteration has (every row up to it is stored: a stop here loses none)."""
-        from ray import tune
-
         if self.reported.get("iteration") == iteration:
             return
         self.told = time.monotonic()
@@ -420,8 +416,6 @@ class TuneSink(Sink):
         tune.report({**report, "iteration": iteration})
 
     def checkpoint(self, state: bytes, iteration: int, last: dict[str, Any]) -> None:
-        from ray import tune
-
         rows, self.pending = [r for r in self.pending if r["iteration"] < iteration], []
         for row in rows:
             tune.report(_finite(row))
@@ -450,10 +444,7 @@ def train_trial(
 ) -> None:
     """The Tune function trainable: one trial through ``runner.run_stored`` (resumed from the
     experiment's own checkpoint, whatever Tune restored), its progress reported to Tune."""
-    import torch
-    from ray import tune
-
-    from trainables.config import from_flat
+    import torch  # lazy: torch, kept off a dry run
 
     cfg = from_flat(config["trial"])
     torch.set_num_threads(cfg.threads)
@@ -474,8 +465,6 @@ def _dirname(trial: Any) -> str:
 @contextlib.contextmanager
 def _quiet_tune():
     """Tune's chatty loggers filtered (sketchsweep.progress.QuietTune) while inside."""
-    from sketchsweep.progress import QuietTune
-
     quiet = QuietTune()
     loggers = [logging.getLogger(name) for name in QuietTune.LOGGERS]
     for lg in loggers:
@@ -489,11 +478,6 @@ def _quiet_tune():
 
 def _tuner(grid: Grid, trials: list, storage: str, exp_dir: str, trainable: Any) -> Any:
     """A new Tuner of the grid: its trials, or its search's (tuning.tune_setup)."""
-    from ray import tune
-
-    from sketchsweep.progress import Progress
-    from sketchsweep.tuning import ResultFile, StopMarks, tune_setup
-
     marks = [StopMarks()] if grid.search else []
     run_config = tune.RunConfig(
         name=grid.name,
@@ -532,8 +516,6 @@ def run_tuner(
     sender_of: dict,
     run_trial: Callable | None,
 ) -> Any:
-    from ray import tune
-
     with _quiet_tune():
         fn = tune.with_parameters(
             train_trial,

@@ -56,7 +56,7 @@ def check_loggers(loggers: tuple[str, ...], storage: str, exp_dir: str = "") -> 
         _check_mlflow(mlflow_uri(exp_dir or storage))
     if "tensorboard" in loggers:
         try:
-            import tensorboardX  # noqa: F401
+            import tensorboardX  # noqa: F401  (optional: only the tensorboard logger)
         except ImportError:
             raise UserError(
                 "loggers: tensorboard needs tensorboardX: pip install tensorboardX"
@@ -133,7 +133,7 @@ def tune_callbacks(loggers: tuple[str, ...], name: str, exp_dir: str) -> list:
             )
         )
     if "mlflow" in loggers:
-        from ray.air.integrations.mlflow import MLflowLoggerCallback
+        from ray.air.integrations.mlflow import MLflowLoggerCallback  # lazy: ray, off --help
 
         uri = mlflow_uri(exp_dir)
         if uri.startswith("file:"):  # MLflow 3 keeps its file store only on request
@@ -146,7 +146,7 @@ def _wandb_callback() -> type:
     """Tune's WandbLoggerCallback, whose logging actor also waits for W&B's own service to
     write the run out (``wandb.teardown``) before Tune kills the actor: with wandb 0.31,
     ``finish`` returns first, and the last trial's offline run file was left empty."""
-    from ray.air.integrations.wandb import WandbLoggerCallback, _WandbLoggingActor
+    from ray.air.integrations.wandb import WandbLoggerCallback, _WandbLoggingActor  # lazy: ray
 
     class _Actor(_WandbLoggingActor):
         def run(self) -> None:
@@ -183,7 +183,7 @@ class TensorBoard(Sink):
         self.writer: Any = None
 
     def start(self, iteration: int, config: dict) -> None:
-        from tensorboardX import SummaryWriter
+        from tensorboardX import SummaryWriter  # optional: only the tensorboard logger
 
         self.close()
         # purge_step: events at or after it, from a run that died after its checkpoint, go.

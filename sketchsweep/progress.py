@@ -25,6 +25,7 @@ from collections import deque
 from collections.abc import Callable
 from typing import Any
 
+import ray
 from ray import tune
 
 from analysis.sweepstate import first_line
@@ -264,13 +265,11 @@ class Progress(tune.Callback):
     def capacity(self, trials: list) -> int:
         """Trials the cluster's live nodes hold at once (0 if unknown)."""
         try:
-            import ray
-
             asked = trials[0].placement_group_factory.required_resources
             need = {k: v for k, v in asked.items() if v > 0}
             nodes = [n["Resources"] for n in ray.nodes() if n.get("Alive")]
             return sum(min(int(n.get(k, 0) // v) for k, v in need.items()) for n in nodes)
-        except Exception:  # no Ray here (tests), or a Tune without these fields
+        except Exception:  # no Ray started (tests), or a Tune without these fields
             return 0
 
     def eta(self, trials: list | None = None) -> tuple[float | None, bool]:

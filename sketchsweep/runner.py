@@ -13,6 +13,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from sketchsweep.grid import diff
+from trainables.config import from_flat
 from trainables.errors import UserError
 from trainables.results.sink import Sink
 from trainables.results.storage import first_unreadable, latest_checkpoint, resolve
@@ -39,8 +40,6 @@ def check_stored_config(exp_dir: str, cfg: Any) -> None:
 def _as_now(flat: dict[str, Any]) -> dict[str, Any]:
     """A stored flat config as this code reads it: a field added since it was written takes
     its default, as that trial ran with, and an old name its new one (config.from_flat)."""
-    from trainables.config import from_flat
-
     try:
         return from_flat(flat).to_flat()
     except UserError:  # not a config this code can read: compared as written
@@ -64,7 +63,7 @@ def run_stored(
     """Run ``cfg`` into ``exp_dir`` through ``sinks``, resumed from its stored checkpoint;
     returns the trial's summary. ``log`` gets one line saying whether it starts or resumes."""
     if run_trial is None:
-        from trainables.loop import run_trial
+        from trainables.loop import run_trial  # lazy: torch, kept off --help (cli imports this)
     check_stored_config(exp_dir, cfg)
     name = cfg.name
     state = resume_state(exp_dir, name)

@@ -79,7 +79,7 @@ class Dist:
 
     def tune(self) -> Any:
         """Tune's domain (ray.tune.choice, uniform, ...)."""
-        from ray import tune
+        from ray import tune  # lazy: ray, kept off --help (grid.py imports this)
 
         if self.kind == "choice":
             return tune.choice(list(self.args))

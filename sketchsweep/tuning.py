@@ -133,11 +133,11 @@ class Crossed(Repeater):
 def searcher(search: Search, crosses: list[dict]) -> Crossed:
     """The search's algorithm (its package imported), wrapped in Crossed."""
     if search.algorithm == "optuna":
-        from ray.tune.search.optuna import OptunaSearch
+        from ray.tune.search.optuna import OptunaSearch  # optional: the optuna extra
 
         inner = OptunaSearch(seed=search.seed)
     elif search.algorithm == "hyperopt":
-        from ray.tune.search.hyperopt import HyperOptSearch
+        from ray.tune.search.hyperopt import HyperOptSearch  # optional: the hyperopt extra
 
         inner = HyperOptSearch(random_state_seed=search.seed)
     else:
