@@ -52,7 +52,7 @@ def _configure(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace, **hooks: Any) -> int:
     """Write the analysis; raises UserError for a bad folder or setting (the CLI exits 2)."""
-    from analysis.report import write_report
+    from analysis.report import write_report  # lazy: matplotlib, kept off --help
 
     measures = ("ours", "reference") if args.conventions == "both" else (args.conventions,)
     path = write_report(

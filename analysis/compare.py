@@ -100,7 +100,7 @@ def _num(x: float) -> str:
 
 def plot(metrics: pd.DataFrame, value: str, out_png: Path) -> Path:
     """``value`` over iterations, a line per run."""
-    from analysis.curves import YLABELS, plt, save_figure
+    from analysis.curves import YLABELS, plt, save_figure  # lazy: matplotlib, kept off --help
 
     d = metrics.dropna(subset=[value])
     if d.empty:

@@ -22,7 +22,7 @@ from analysis.load import NoData, Results  # noqa: E402
 def one_thread():
     """BLAS/OpenMP on one thread: these problems are tiny, and on a few cores the threads'
     spinning makes the probe and t-SNE ~10x slower."""
-    from threadpoolctl import threadpool_limits
+    from threadpoolctl import threadpool_limits  # lazy: scikit-learn's dependency, not ours
 
     return threadpool_limits(limits=1)
 
@@ -75,7 +75,7 @@ def tsne_plot(
     seed: int = 0,
 ) -> Path:
     """2-D t-SNE of ``features`` [N, D] coloured by class, class names at class medians (Fig. 4)."""
-    from sklearn.decomposition import PCA
+    from sklearn.decomposition import PCA  # lazy: scikit-learn is slow to import
     from sklearn.manifold import TSNE
 
     n = len(features)

@@ -14,7 +14,7 @@ import math
 import os
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -29,6 +29,9 @@ from analysis.convention_plots import (  # noqa: F401  (the figures, re-exported
     tsne_plot,
 )
 from analysis.load import NoData, Results
+from analysis.words import word_vectors
+from trainables.config import DataConfig
+from trainables.data import load_dataset
 from trainables.errors import UserError
 
 FeaturesFn = Callable[[np.ndarray, str], np.ndarray]
@@ -45,7 +48,7 @@ def symbolicity(
 ) -> float:
     """Test accuracy of a linear classifier (logistic regression on standardised features)
     trained on a stratified 70/30 split of ``features`` [N, D] by ``labels`` [N]."""
-    from sklearn.linear_model import LogisticRegression
+    from sklearn.linear_model import LogisticRegression  # lazy: scikit-learn is slow to import
     from sklearn.model_selection import train_test_split
     from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler
@@ -81,7 +84,7 @@ def symbolicity_reference(
     batches of ``batch``, shuffled) for ``epochs`` epochs on the first ``train_per_class``
     canvases of each class in their order; tested on the rest every ``eval_every`` epochs. It
     returns the best test accuracy seen, as the reference keeps its maximum."""
-    import torch
+    import torch  # lazy: torch, only for the reference's measure
 
     labels = np.asarray(labels)
     classes = np.unique(labels)
@@ -133,7 +136,7 @@ def semanticity(
     those of the class word vectors (``class_vectors`` [C, d], row c = label c), over the pairs
     i < j (``pairs="upper"``) or every ordered pair (``"all"``). Only classes present in
     ``labels`` count. (r of similarities = r of cosine distances 1 - sim.)"""
-    from scipy.stats import pearsonr
+    from scipy.stats import pearsonr  # lazy: scipy.stats is slow to import
 
     labels = np.asarray(labels)
     classes = np.unique(labels)
@@ -166,9 +169,9 @@ def backbone_features(
     arrays: np.ndarray, backbone: str, batch: int = 64, weights: str = ""
 ) -> np.ndarray:
     """Frozen ``backbone`` features [N, D] of uint8 canvases [N, H, W] or images [N, H, W, 3]."""
-    import torch
+    import torch  # lazy: torch, only for a backbone's features (pixels need none)
 
-    from trainables.backbones import load_backbone
+    from trainables.backbones import load_backbone  # lazy: torch
 
     net = load_backbone(backbone, weights=weights).eval()
     out = []
@@ -204,8 +207,6 @@ def default_features_fn() -> FeaturesFn:
 
 def default_vectors(names: list[str]) -> np.ndarray:
     """GloVe vectors [N, 50] of class names (``analysis.words``)."""
-    from analysis.words import word_vectors
-
     return np.asarray(word_vectors(list(names)), np.float64)
 
 
@@ -214,11 +215,6 @@ def dataset_images(
 ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """The seen images uint8 [N, H, W, 3], labels [N] and training class names of the trial's
     dataset (its config's data fields, else the npz meta's dataset) at its canvas size."""
-    from dataclasses import fields
-
-    from trainables.config import DataConfig
-    from trainables.data import load_dataset
-
     names = {f.name for f in fields(DataConfig)}
     cfg = {k: v for k, v in config.items() if k in names} or {"dataset": meta["dataset"]}
     size = int(config.get("canvas_size", meta.get("canvas_size", 128)))

@@ -19,7 +19,7 @@ from typing import Any
 
 import pandas as pd
 
-from analysis import crossplay, newcomer, stats, tables
+from analysis import crossplay, html, newcomer, stats, tables
 from analysis.aggregate import label
 from analysis.load import Results, _dtypes, empty, exists, load
 from trainables.results import columns
@@ -160,8 +160,6 @@ def set_section(name: str, path: str) -> list[str]:
 def write_set_report(results: Results, out: Path, log: Any) -> Path:
     """report.md and report.html of an evaluation set (``analyze <EXP>-evaluate/on_x``): what
     it played, Table 1, the comparisons, and the viewer of its recorded games."""
-    from analysis import html
-
     md = out / "report.md"
     rec = set_record(results.path)
     table = tables.table1(results.evals)
