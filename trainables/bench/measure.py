@@ -1,5 +1,9 @@
 """The whole bench: our iteration and evaluation timed, the straightforward one compared
-from the same states, scaling with batch and canvas, and the notes."""
+from the same states, scaling with batch and canvas, and the notes.
+
+torch, and the modules of trainables that import it, are imported inside the functions:
+``sketchsweep --help`` registers the bench and must stay fast.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +12,7 @@ import io
 import statistics
 import sys
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 from trainables.bench.baseline import straightforward_step
@@ -27,6 +32,10 @@ from trainables.bench.timing import (
     rss_mb,
     timed,
 )
+from trainables.config import from_flat, validate
+from trainables.data import load_dataset
+from trainables.errors import UserError
+from trainables.results.columns import CHECKPOINT_FILE
 
 SCALE_BATCHES = "16,32,64"
 SCALE_CANVASES = "64,128"
@@ -61,7 +70,6 @@ def _load_backbone(cfg, notes: list[str]):
 
 def _make_trial(cfg, backbone, dataset=None):
     """A Trial with a fresh sender and a copy of ``backbone``."""
-    from trainables.data import load_dataset
     from trainables.trial import Trial
 
     ds = dataset or load_dataset(cfg.data, size=cfg.renderer.canvas_size)
@@ -84,11 +92,6 @@ def _time_steps(trial, repeats: int) -> tuple[list[tuple], list[float], list[dic
 def read_state(path: str) -> bytes:
     """A trial's checkpoint: a ``state_*.pt`` file, a trial's checkpoint folder, or an
     experiment folder holding one trial (its newest intact checkpoint)."""
-    from pathlib import Path
-
-    from trainables.errors import UserError
-    from trainables.results.columns import CHECKPOINT_FILE
-
     p = Path(path)
     if p.is_file():
         return p.read_bytes()
@@ -110,8 +113,6 @@ def read_state(path: str) -> bytes:
 def state_config(state: bytes, **sets):
     """The config a checkpoint was trained with, with ``sets`` (device, threads) applied."""
     import torch
-
-    from trainables.config import from_flat
 
     st = torch.load(io.BytesIO(state), map_location="cpu", weights_only=False)
     return from_flat({**st["config"], **sets})
@@ -194,8 +195,6 @@ def compare_straightforward(trial, images, states: list[tuple], outs: list[dict]
 
 def scaling(cfg, backbone, trial, batches, canvases, repeats: int) -> list[dict[str, Any]]:
     """Median iteration time for each (canvas, batch); canvas 128+ on CPU: one repeat."""
-    from trainables.config import validate
-
     rows, cuda = [], trial.device.type == "cuda"
     for c in canvases:
         base = replace(cfg, renderer=replace(cfg.renderer, canvas_size=c))
@@ -229,7 +228,6 @@ def bench(cfg, preset: str, repeats: int, batches, canvases, log=None,
     import torch
 
     from trainables.agents import to_tensor_images
-    from trainables.data import load_dataset
     from trainables.trial import resolve_device
 
     log = log or (lambda msg: print(f"bench: {msg}", file=sys.stderr, flush=True))

@@ -1,8 +1,13 @@
-"""Timers, peak matmul FLOP/s, FLOP counts and memory of the bench (``trainables.bench``)."""
+"""Timers, peak matmul FLOP/s, FLOP counts and memory of the bench (``trainables.bench``).
+
+torch is imported inside the functions: ``sketchsweep --help`` registers the bench and must
+stay fast.
+"""
 
 from __future__ import annotations
 
 import contextlib
+import os
 import platform
 import resource
 import statistics
@@ -64,8 +69,6 @@ def rss_mb() -> float:
 
 
 def device_name(device) -> str:
-    import os
-
     import torch
 
     if device.type == "cuda":
