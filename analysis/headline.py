@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.aggregate import setting_rank
+from analysis.aggregate import seeds, setting_rank
 from analysis.load import load
 
 WINDOW = 25
@@ -89,10 +89,10 @@ def targets(table: pd.DataFrame) -> str:
         if d.empty:
             continue
         met = d["seen"] >= bound if op == ">=" else d["seen"] <= bound
-        seeds = ", ".join(str(s) for s in d.loc[met, "seed"]) or "none"
+        which = ", ".join(str(s) for s in d.loc[met, "seed"]) or "none"
         parts.append(
             f"{setting} {op} {100 * bound:.0f} % seen on {int(met.sum())} of {len(d)} seeds run "
-            f"(met: {seeds})"
+            f"(met: {which})"
         )
     return "Targets: " + "; ".join(parts) + "." if parts else ""
 
@@ -119,7 +119,7 @@ def convention_rows(symbolicity: pd.DataFrame, semanticity: pd.DataFrame) -> lis
             for m in ("ours", "reference")
         ]
         n = int(sym.loc[("ours", setting), "n_seeds"])
-        name = setting if setting == "images" else f"{setting} ({n} seed{'s' if n != 1 else ''})"
+        name = setting if setting == "images" else f"{setting} ({seeds(n)})"
         rows.append(f"| {name} | " + " | ".join(cells) + " |")
     return rows
 
