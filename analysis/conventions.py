@@ -183,11 +183,6 @@ def backbone_features(
     return np.concatenate(out) if out else np.zeros((0, 0), np.float32)
 
 
-def canvas_features(canvases: np.ndarray, backbone_name: str, batch: int = 64) -> np.ndarray:
-    """Backbone features [N, D] of uint8 canvases [N, H, W] (fed as float [N, 1, H, W] in [0, 1])."""
-    return backbone_features(canvases, backbone_name, batch=batch)
-
-
 def pixel_features(arrays: np.ndarray, backbone: str = "", side: int = 16) -> np.ndarray:
     """Grey pixels block-averaged to ``side`` x ``side`` and flattened, [N, side*side]: a cheap
     stand-in for a backbone (tests, machines without weights)."""

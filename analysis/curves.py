@@ -28,7 +28,6 @@ KSTEP_PROBES = {
     "val_ref_acc": "val_ref_acc_k (the reference's): argmax over all actions, a wait a failure",
 }
 """The two k-step probes (docs/layout.md), by the prefix of their columns."""
-KSTEP_COLUMNS = tuple(f"val_acc_{k}" for k in columns.KSTEPS)
 
 
 def kstep_columns(probe: str = "val_acc") -> tuple[str, ...]:

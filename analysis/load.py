@@ -26,7 +26,6 @@ import pyarrow.fs as pafs
 
 from trainables.errors import UserError
 from trainables.results import columns
-from trainables.results.files import is_uri
 from trainables.results.storage import join, list_dirs, list_files, read_bytes, read_parts, resolve
 from trainables.results.storage_error import storage_error
 
@@ -70,10 +69,6 @@ class Results:
     def name(self) -> str:
         """The experiment's name: the folder's last component."""
         return self.path.rstrip("/").rsplit("/", 1)[-1]
-
-    @property
-    def is_local(self) -> bool:
-        return not is_uri(self.path)
 
     def sketch_trials(self) -> list[str]:
         """Trials with a sketches folder."""

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
 
 import numpy as np
@@ -120,13 +119,9 @@ def test_plots(experiment, tmp_path):
         cv.evolution_grid(r, "nope", tmp_path / "x.png")
 
 
-@pytest.mark.skipif(
-    importlib.util.find_spec("trainables.backbones") is None,
-    reason="trainables.backbones not written yet",
-)
-def test_canvas_features_with_the_real_backbone():
+def test_backbone_features_of_canvases_with_the_real_backbone():
     x = np.random.default_rng(0).integers(0, 255, size=(3, 32, 32), dtype=np.uint8)
-    f = cv.canvas_features(x, "efficientnet_lite0", batch=2)
+    f = cv.backbone_features(x, "efficientnet_lite0", batch=2)
     assert f.shape[0] == 3 and f.ndim == 2 and np.isfinite(f).all()
 
 

@@ -30,7 +30,7 @@ def test_nothing_to_draw_is_no_data(experiment, tmp_path):
         curves.plot_curves(early, tmp_path / "a.png")
     with pytest.raises(NoData):
         curves.plot_kstep(
-            m.assign(**{c: np.nan for c in curves.KSTEP_COLUMNS}), "complete", tmp_path / "k.png"
+            m.assign(**{c: np.nan for c in curves.kstep_columns()}), "complete", tmp_path / "k.png"
         )
     with pytest.raises(NoData):
         curves.plot_kstep(m, "one-step", tmp_path / "k.png")

@@ -84,9 +84,6 @@ GAME_TYPES = {
 """games/: one row per (trial, evaluation point, split, recorded game) (trainables/record.py);
 the images are PNG bytes."""
 
-GAME_COLUMNS = tuple(c for c in GAME_TYPES if c not in KEY_TYPES)
-"""What record.py fills in for each recorded game."""
-
 PAIR_SIDE_TYPES = {"trial": "str", "setting": "str", "seed": "int64", "gamma": "float64",
                    "iteration": "int64"}
 """One side of a cross-played pair: its trial's keys and the iteration of its checkpoint."""
