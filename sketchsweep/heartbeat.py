@@ -133,7 +133,7 @@ class PrintingSink(Sink):
     def __init__(self, name: str, total: int, hb: Heartbeat) -> None:
         self.name, self.total, self.hb = name, total, hb
         self.first: tuple[float, int] | None = None  # (time, iteration): this run's first trained
-        self.ended: float | None = None  # when the latest iteration ended (None: tests since)
+        self.ended: float | None = None  # when the latest iteration ended (None: testing since)
         self.took = 0.0  # how long the latest iteration took
 
     def progress(self, iteration: int, doing: str) -> None:
