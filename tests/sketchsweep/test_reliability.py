@@ -18,12 +18,14 @@ import pandas as pd
 import pytest
 import ray
 import ray.cloudpickle
+import torch
 import yaml
 from drivers import driver, kill_driver, wait_until
 from sketchsweep_fakes import TINY
 
 from sketchsweep import launch as launch_mod
-from sketchsweep.cli import main
+from sketchsweep.cli import main, run_one
+from sketchsweep.grid import load
 from trainables.results.storage import StorageWarning, first_unreadable, read_parts
 
 ITERS = 15
@@ -77,13 +79,21 @@ def assert_same(a: pd.DataFrame, b: pd.DataFrame) -> None:
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory, toy_dataset):
-    """An uninterrupted sweep of the grid the fault tests break (2 trials, 15 iterations)."""
+    """The uninterrupted trials of the grid the fault tests break (2 trials, 15 iterations),
+    each run to the end by ``run_one`` (``sketchsweep trial``) in this process, without Ray:
+    a sweep's trial writes the same rows bit for bit (test_sweep_load.py checks it; the
+    resumed sweeps below are compared with these rows, so they check it too)."""
     tmp = tmp_path_factory.mktemp("reference")
+    exp = tmp / "results" / "reference"
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("SKETCHSWEEP_CACHE", str(tmp_path_factory.getbasetemp() / "cache"))
         path = grid_file(tmp, "reference", tmp / "results", toy_dataset)
-        assert main(["launch", str(path)]) == 0
-    exp = tmp / "results" / "reference"
+        threads = torch.get_num_threads()  # run_one sets the trial's: give the tests theirs
+        try:
+            for cfg in load(str(path)).trials():
+                assert run_one(cfg, str(exp)) == 0
+        finally:
+            torch.set_num_threads(threads)
     m, e = metrics(exp), evals(exp)
     assert_rows(m, {"complete_s0_g0.85": ITERS, "complete_s1_g0.85": ITERS})
     return m, e
