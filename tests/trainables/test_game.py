@@ -217,21 +217,22 @@ def test_run_trial_writes_rows_evals_and_canvases(toy_dataset):
 
 @pytest.mark.slow
 def test_tiny_trial_learns_above_chance():
-    """Six emoji40 classes at 64 px: the machinery learns, the receiver clearly above chance
-    (1/3) in 200 iterations. (The drawn toy shapes are too alike for EfficientNet features.)
-    On the rows where a receiver learns fast (ours; docs/fidelity.md): under the reference's
-    it stays at chance in this budget (measured: 0.00 seen with its waiting rule, 0.33 with
-    a last wait priced -1), as `ceiling` says it learns several times slower."""
+    """Six emoji40 classes at 64 px, games of up to 3 steps: the machinery learns, the
+    receiver clearly above chance (1/3) in 100 iterations (measured on seeds 0-7: seen 0.70
+    to 0.82 at 100, from 0.23 to 0.47 at 0). (The drawn toy shapes are too alike for
+    EfficientNet features.) On the rows where a receiver learns fast (ours; docs/fidelity.md):
+    under the reference's it stays at chance in 200 iterations of 7 steps (0.00 seen with its
+    waiting rule, 0.33 with a last wait priced -1), as `ceiling` says it learns slower."""
     cfg = make_config("quick", train_classes=6, unseen_classes=3, batch_size=16, val_batches=4,
                       pretrain_iterations=100, pretrain_batch=16, setting="sender-fixed",
-                      iterations=200, val_every=100, test_every=200, flush_every=100,
-                      timeout_reward=-1.0, bootstrap_last=False, backbone_input="imagenet",
-                      scale_logits=True, sender_norm="group", mask_ended=True,
-                      strokes_per_step=5)  # the machinery, at five strokes a step
+                      max_steps=3, iterations=100, val_every=100, test_every=100,
+                      flush_every=100, timeout_reward=-1.0, bootstrap_last=False,
+                      backbone_input="imagenet", scale_logits=True, sender_norm="group",
+                      mask_ended=True, strokes_per_step=5)  # the machinery, at five strokes a step
     sink = MemorySink()
     run_trial(cfg, [sink])
     first = [r for r in sink.eval_rows if r["iteration"] == 0 and r["split"] == "seen"][0]
-    last = [r for r in sink.eval_rows if r["iteration"] == 200 and r["split"] == "seen"][0]
+    last = [r for r in sink.eval_rows if r["iteration"] == 100 and r["split"] == "seen"][0]
     assert last["acc"] > 0.5, (first, last)
     assert last["acc"] > first["acc"] + 0.1
     assert sink.rows[-1]["val_acc"] > 0.5
