@@ -500,7 +500,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     # EfficientNet-Lite0, the schedules scaled down (decay_every 15: the reference's 48 lr
     # decays compressed into 720 iterations, so 60 in the 900 after warm-up). Science: one
     # stroke per step at batch 64, the GroupNorm sender, ImageNet-normalised input, scaled
-    # logits, sender lr 1e-5, no dropout on Lite0's pooled features.
+    # logits, sender lr 1e-5, the receiver's lr decay at the paper's 0.99, no dropout on
+    # Lite0's pooled features.
     "quick": {
         "feature_dropout": 0.0,
         "canvas_size": 64,
@@ -518,6 +519,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "sender_lr": 1e-5,
         "warmup": 300,
         "decay_every": 15,
+        "receiver_decay": 0.99,
         "val_every": 50,
         "val_batches": 4,
         "test_every": 500,
