@@ -71,8 +71,8 @@ def test_examples_are_valid():
     quick, paper, gamma, table1 = (
         load(str(root / f"{n}.yaml")) for n in ("quick", "paper", "gamma", "table1"))
     assert list(quick.settings) == ["complete", "one-step"] and len(quick.trials()) == 2
-    # the quick start runs the preset's first 900 iterations of its schedule
-    assert all(c.optim.iterations == 900 for c in quick.trials())
+    # the quick start runs the preset's first 1000 iterations of its schedule
+    assert all(c.optim.iterations == 1000 for c in quick.trials())
     assert {k: v for k, v in quick.trials()[0].to_flat().items() if k != "iterations"} == {
         k: v for k, v in make_config("quick").to_flat().items() if k != "iterations"}
     assert table1.settings == SETTINGS and len(table1.trials()) == 6 * 3
