@@ -4,9 +4,11 @@
 # the paper and why).
 #   python -m sketchsweep launch examples/contrast.yaml
 #   python -m sketchsweep analyze results/contrast
-# One trial a core: on this project's 2-core machine, beside other work, a complete trial of
-# 1200 iterations took 1-2 hours and a one-step trial 18-40 min
-# (docs/results/data/contrast/RUNS.md); retrieve and sender-fixed have not been run.
+# One trial a core: on this project's 2-core machine, a complete trial of 1200 iterations took
+# 1 h 30-1 h 38 three on the two cores and a one-step trial 15-21 min
+# (docs/results/data/receiver-decay/RUNS.md: its complete and one-step trials, run one at a
+# time by `sketchsweep trial` under this preset, are docs/results.md's five-seed contrast);
+# retrieve and sender-fixed have not been run under it.
 name: contrast
 storage: results
 settings: [complete, one-step, retrieve, sender-fixed]

@@ -13,7 +13,11 @@ from analysis.headline import headline, targets, to_markdown
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 DATA = DOCS / "results" / "data"
 PAGE = (DOCS / "results.md").read_text()
-HEADLINE = {"contrast", "quick"}
+CONTRAST = "receiver-decay"
+"""The five-seed contrast under the quick preset as it is: the receiver-decay lever's ten
+trials, whose one row (``receiver_decay: 0.99``) the preset took; ``contrast`` holds the
+previous preset's (0.95), reported in docs/experiments/receiver-decay.md."""
+HEADLINE = {CONTRAST, "quick"}
 """The experiments whose tables stand in docs/results.md; any other (a lever's runs) stands in
 the docs/experiments/ page that reports it."""
 EXPERIMENT_PAGES = {p.name: p.read_text() for p in sorted((DOCS / "experiments").glob("*.md"))}
@@ -52,7 +56,7 @@ def test_table1_row_is_rebuilt_from_the_parquet():
     from analysis.load import load
     from analysis.tables import table1
 
-    t = table1(load(DATA / "contrast").evals)
+    t = table1(load(DATA / CONTRAST).evals)
     for label, rows in t.groupby("label", sort=False):
         by = rows.set_index("split")
         cells = " | ".join(
@@ -64,11 +68,11 @@ def test_table1_row_is_rebuilt_from_the_parquet():
 
 
 def test_crossplay_table_is_rebuilt_from_the_parquet():
-    """The page's complete cross-play matrix and its two means, from contrast/crossplay/."""
+    """The page's complete cross-play matrix and its two means, from the contrast's crossplay/."""
     import numpy as np
     import pandas as pd
 
-    parts = sorted((DATA / "contrast" / "crossplay").glob("*.parquet"))
+    parts = sorted((DATA / CONTRAST / "crossplay").glob("*.parquet"))
     d = pd.concat([pd.read_parquet(f) for f in parts])
     for setting in ("complete", "one-step"):
         g = d[(d["sender_setting"] == setting) & (d["split"] == "seen")]
@@ -85,13 +89,13 @@ def test_crossplay_table_is_rebuilt_from_the_parquet():
 
 
 def test_newcomer_tables_are_rebuilt_from_the_parquet():
-    """The page's new-participant tables (complete's and one-step's), from contrast/newcomer/
+    """The page's new-participant tables (complete's and one-step's), from the contrast's newcomer/
     as ``analysis.newcomer`` writes them into report.md."""
     import pandas as pd
 
     from analysis import newcomer
 
-    parts = sorted((DATA / "contrast" / "newcomer").glob("*.parquet"))
+    parts = sorted((DATA / CONTRAST / "newcomer").glob("*.parquet"))
     assert len(parts) == 10, "one part per contrast trial"
     md = newcomer.to_markdown(newcomer.table(pd.concat([pd.read_parquet(f) for f in parts])))
     head = f"_{newcomer.HEAD}_\n\n"
@@ -100,7 +104,7 @@ def test_newcomer_tables_are_rebuilt_from_the_parquet():
     assert body in PAGE, f"docs/results.md lacks the newcomer tables:\n{body}"
 
 
-CONVENTIONS = DOCS / "results" / "contrast"
+CONVENTIONS = DOCS / "results" / CONTRAST
 
 
 def test_convention_table_is_rebuilt_from_the_analysis():
@@ -120,7 +124,7 @@ def test_convention_table_is_rebuilt_from_the_analysis():
 @pytest.mark.slow
 def test_convention_metrics_are_rebuilt_from_the_committed_sketches(monkeypatch):
     """symbolicity.csv and semanticity.csv, recomputed from the final canvases committed in
-    contrast/sketches/ through each trial's frozen backbone: both of our measures and the
+    the contrast's sketches/ through each trial's frozen backbone: both of our measures and the
     reference's semanticity (about 20 s of CPU). The reference's symbolicity, a softmax layer
     trained for 701 epochs per trial and seed (about 3.5 min of CPU), is left to `analyze`:
     here it gives NaN and is not compared."""
@@ -135,7 +139,7 @@ def test_convention_metrics_are_rebuilt_from_the_committed_sketches(monkeypatch)
     _, semanticity_reference = conventions.MEASURES["reference"]
     monkeypatch.setitem(conventions.MEASURES, "reference",
                         (lambda *a, **k: math.nan, semanticity_reference))
-    per_trial = conventions.convention_per_trial(load(DATA / "contrast"),
+    per_trial = conventions.convention_per_trial(load(DATA / CONTRAST),
                                                  measures=("ours", "reference"))
     made = conventions.convention_metrics(per_trial)
     for table, name in zip(made, ("symbolicity", "semanticity")):

@@ -12,6 +12,6 @@ seeds: [0]
 gammas: [0.85]
 preset: quick               # trainables/config.py PRESETS: 64 px canvas, EfficientNet-Lite0
 dataset: emoji40
-overrides: {iterations: 900} # the preset's first 900 of 1200 iterations (same schedule)
+overrides: {iterations: 1000} # the preset's first 1000 of 1200 iterations (same schedule)
 resources: {cpu: 1, gpu: 0} # per trial; torch threads follow cpu
 max_failures: 1
