@@ -7,10 +7,11 @@
 #   python -m sketchsweep launch examples/search.yaml --dry-run    # its 36 trials
 #   python -m sketchsweep launch examples/search.yaml
 #   python -m sketchsweep analyze results/search     # a point's seeds as one setting
-# Sized for this project's 2 cores, one trial a core (docs/experiments/search.md): a complete
-# iteration takes 4-6.5 s at batch 64 and about half at 32, so a full trial (60 iterations and
-# its test games at 0 and 60) about 7 min, one stopped at 20 about 3: 36 trials in about 2
-# hours, beside the sender's pretraining (4 min, or none once it is cached).
+# Run here at 0d0dca5 (docs/experiments/search.md): 24 min on this project's 2 cores, one trial
+# a core, 21 of the 36 stopped at 20 (the points chose early, about 0.9 s an iteration; one
+# that waits through the race pays 4-6 s, so allow up to 2 hours for other spaces), beside the
+# sender's pretraining (4 min, or none once it is cached). Its best points rank high at 60 by
+# choosing after one stroke (a strong wait bias), not by the quick preset's rows.
 name: search
 storage: results
 settings: [complete]
