@@ -17,7 +17,10 @@ CONTRAST = "receiver-decay"
 """The five-seed contrast under the quick preset as it is: the receiver-decay lever's ten
 trials, whose one row (``receiver_decay: 0.99``) the preset took; ``contrast`` holds the
 previous preset's (0.95), reported in docs/experiments/receiver-decay.md."""
-HEADLINE = {CONTRAST, "quick"}
+TABLE1 = "table1"
+"""Table 1's other settings (max-step, sender-fixed, retrieve, cumulative, and gamma 0.95) under
+the quick preset, run in parts beside the contrast's complete and one-step."""
+HEADLINE = {CONTRAST, "quick", TABLE1}
 """The experiments whose tables stand in docs/results.md; any other (a lever's runs) stands in
 the docs/experiments/ page that reports it."""
 EXPERIMENT_PAGES = {p.name: p.read_text() for p in sorted((DOCS / "experiments").glob("*.md"))}
@@ -49,19 +52,21 @@ def test_each_run_names_its_command_and_commit(folder):
         assert line and "python -m sketchsweep" in line and "commit" in line, trial
 
 
-def test_table1_row_is_rebuilt_from_the_parquet():
-    """Each setting's "ours" cells of the page's Table 1, from the five-seed contrast: mean ± SD
-    over seeds in %, steps in brackets, seen, unseen instance and unseen class, as
-    ``analysis.tables.table1`` makes them."""
+@pytest.mark.parametrize("name", [n for n in (CONTRAST, TABLE1) if (DATA / n).is_dir()])
+def test_table1_row_is_rebuilt_from_the_parquet(name):
+    """Each setting's "ours" cells of the page's Table 1, from the five-seed contrast and the
+    other settings' trials: mean ± SD over seeds in % (– for one seed), steps in brackets,
+    seen, unseen instance and unseen class, as ``analysis.tables.table1`` makes them."""
     from analysis.load import load
     from analysis.tables import table1
 
-    t = table1(load(DATA / CONTRAST).evals)
+    t = table1(load(DATA / name).evals)
     for label, rows in t.groupby("label", sort=False):
         by = rows.set_index("split")
         cells = " | ".join(
-            f"{100 * by.loc[s, 'acc_mean']:.2f} ± {100 * by.loc[s, 'acc_sd']:.2f} "
-            f"({by.loc[s, 'steps_mean']:.2f})"
+            f"{100 * by.loc[s, 'acc_mean']:.2f} ± "
+            + ("–" if by.loc[s, "n_seeds"] < 2 else f"{100 * by.loc[s, 'acc_sd']:.2f}")
+            + f" ({by.loc[s, 'steps_mean']:.2f})"
             for s in ("seen", "unseen_instance", "unseen_class")
         )
         assert f"| {cells} |" in PAGE, f"docs/results.md's Table 1 lacks {label}: {cells}"
