@@ -1,7 +1,9 @@
 # The paper's Table 1 on the bundled data: every setting, three seeds, the quick preset.
-# 18 trials, one a core (complete's and one-step's times on this project's 2-core machine
-# are in docs/results/data/contrast/RUNS.md; the other settings' are not measured); run it in
-# parts by stopping (Ctrl-C) and relaunching, which resumes.
+# 18 trials, one a core; on this project's 2-core machine, two trials side by side, a trial
+# takes about 1 h 30 min (complete, max-step), 1 h (sender-fixed), 40 min (retrieve) and 20 min
+# (one-step): docs/results/data/receiver-decay/RUNS.md and docs/results/data/table1/RUNS.md
+# (cumulative is not measured). Run it in parts by stopping (Ctrl-C) and relaunching, which
+# resumes.
 #   python -m sketchsweep launch examples/table1.yaml
 #   python -m sketchsweep analyze results/table1
 name: table1
