@@ -58,15 +58,13 @@ def test_table1_row_is_rebuilt_from_the_parquet(name):
     other settings' trials: mean ± SD over seeds in % (– for one seed), steps in brackets,
     seen, unseen instance and unseen class, as ``analysis.tables.table1`` makes them."""
     from analysis.load import load
-    from analysis.tables import table1
+    from analysis.tables import cell, table1
 
     t = table1(load(DATA / name).evals)
     for label, rows in t.groupby("label", sort=False):
         by = rows.set_index("split")
         cells = " | ".join(
-            f"{100 * by.loc[s, 'acc_mean']:.2f} ± "
-            + ("–" if by.loc[s, "n_seeds"] < 2 else f"{100 * by.loc[s, 'acc_sd']:.2f}")
-            + f" ({by.loc[s, 'steps_mean']:.2f})"
+            cell(by.loc[s, "acc_mean"], by.loc[s, "acc_sd"], by.loc[s, "steps_mean"])
             for s in ("seen", "unseen_instance", "unseen_class")
         )
         assert f"| {cells} |" in PAGE, f"docs/results.md's Table 1 lacks {label}: {cells}"
