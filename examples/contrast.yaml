@@ -8,7 +8,7 @@
 # 1 h 30-1 h 38 three on the two cores and a one-step trial 15-21 min
 # (docs/results/data/receiver-decay/RUNS.md: its complete and one-step trials, run one at a
 # time by `sketchsweep trial` under this preset, are docs/results.md's five-seed contrast);
-# of its retrieve and sender-fixed trials, seeds 0 and 1 of each have run (37-60 min each:
+# of its retrieve and sender-fixed trials, seeds 0-2 of each have run (31-60 min each:
 # docs/results/data/table1/RUNS.md).
 name: contrast
 storage: results
