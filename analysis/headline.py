@@ -10,12 +10,13 @@ Parquet with it.
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
 import pandas as pd
 
-from analysis.aggregate import seeds, setting_rank
+from analysis.aggregate import DEFAULT_GAMMA, label, seeds, setting_rank
 from analysis.load import load
 
 WINDOW = 25
@@ -62,13 +63,15 @@ def headline(path: str | Path, window: int = WINDOW, margin: float = MARGIN) -> 
 
 
 def to_markdown(table: pd.DataFrame) -> str:
-    """The table as docs/results.md shows it: accuracies in %, steps to two decimals."""
+    """The table as docs/results.md shows it: accuracies in %, steps to two decimals; a trial
+    at a gamma other than the paper's 0.85 is named as every table names it
+    (``complete (γ=0.95)``)."""
     head = ("| setting | seed | iteration | seen % | unseen instance % | unseen class % | "
             "steps (seen) | train steps: first / peak / last | rose then fell |")
     lines = [head, "|" + "---|" * 9]
     for r in table.itertuples():
         lines.append(
-            f"| {r.setting} | {r.seed} | {r.iteration} | {100 * r.seen:.1f} | "
+            f"| {label(r.setting, r.gamma)} | {r.seed} | {r.iteration} | {100 * r.seen:.1f} | "
             f"{100 * r.unseen_instance:.1f} | {100 * r.unseen_class:.1f} | {r.steps:.2f} | "
             f"{r.steps_first:.2f} / {r.steps_peak:.2f} / {r.steps_last:.2f} | "
             f"{'yes' if r.rise_and_fall else 'no'} |"
@@ -82,10 +85,14 @@ PASS = {"complete": (">=", 0.80), "one-step": ("<=", 0.45)}
 
 
 def targets(table: pd.DataFrame) -> str:
-    """One line: for each setting with a target, on how many of its seeds it is met."""
+    """One line: for each setting with a target, on how many of its seeds it is met, at the
+    paper's gamma 0.85 (the targets' own; a gamma-0.95 trial is not one of its seeds)."""
+    if table.empty:
+        return ""
     parts = []
+    at_default = table["gamma"].map(lambda g: math.isclose(g, DEFAULT_GAMMA))
     for setting, (op, bound) in PASS.items():
-        d = table[table["setting"] == setting]
+        d = table[(table["setting"] == setting) & at_default]
         if d.empty:
             continue
         met = d["seen"] >= bound if op == ">=" else d["seen"] <= bound
