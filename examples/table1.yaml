@@ -1,8 +1,8 @@
 # The paper's Table 1 on the bundled data: every setting, three seeds, the quick preset.
 # 18 trials, one a core; on this project's 2-core machine, two trials side by side, a trial
-# takes about 1 h 30 min (complete), 1-1.5 h (max-step), 36-60 min (sender-fixed), 31-39 min
-# (retrieve), 22-52 min (cumulative: 22 when it chooses after one stroke, 52 when it waits to
-# the end) and 15-21 min (one-step): docs/results/data/receiver-decay/RUNS.md and
+# takes 1 h 5 min-1 h 30 min (complete), 1-1.5 h (max-step), 36-60 min (sender-fixed), 31-39
+# min (retrieve), 22-60 min (cumulative: 22 when it chooses after one stroke, 52-60 when it
+# waits) and 15-21 min (one-step): docs/results/data/receiver-decay/RUNS.md and
 # docs/results/data/table1/RUNS.md. Run it in parts by stopping (Ctrl-C) and relaunching,
 # which resumes.
 #   python -m sketchsweep launch examples/table1.yaml
